@@ -26,10 +26,11 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
+from numba import njit
 from sklearn.base import BaseEstimator
 
 from cortexdev.io import register
-from cortexdev.plasticity import AmnesicSchedule, learning_rate
+from cortexdev.plasticity import AmnesicSchedule, phi_scalar
 
 __all__ = ["InPlaceLayer", "neighbourhood_offsets"]
 
@@ -310,62 +311,48 @@ class InPlaceLayer(BaseEstimator):
         response : ndarray (n_samples, n_neurons)
             Firing neurons copy their pre-response; all others are 0.
         """
-        pre = np.asarray(pre, dtype=np.float64)
-        if pre.ndim == 1:
-            pre = pre[None, :]
-        firing = self.firing(pre, k, neighbourhood, candidates)
-        return np.where(firing, pre, 0.0)
+        pre = np.atleast_2d(np.asarray(pre, dtype=np.float64))
+        return np.where(self.firing(pre, k, neighbourhood, candidates), pre, 0.0)
 
     def firing(self, pre, k=None, neighbourhood="layer", candidates=None) -> np.ndarray:
         """The boolean firing mask of :meth:`compete` (winners and their neighbours)."""
-        pre = np.asarray(pre, dtype=np.float64)
-        if pre.ndim == 1:
-            pre = pre[None, :]
-        n = self.n_neurons
-        if pre.ndim != 2 or pre.shape[1] != n:
-            raise ValueError(f"pre-response must have shape (n_samples, {n}), got {pre.shape}")
+        pre = np.atleast_2d(np.asarray(pre, dtype=np.float64))
+        if pre.ndim != 2 or pre.shape[1] != self.n_neurons:
+            raise ValueError(f"pre-response must have shape (n_samples, {self.n_neurons}), got {pre.shape}")
         if np.any(np.isnan(pre)):
             raise ValueError("pre-response contains NaN")
+        k, offsets, candidates = self._competition_args(len(pre), k, neighbourhood, candidates)
+        firing = np.zeros(pre.shape, dtype=bool)
+        _firing_kernel(pre, k, offsets, np.asarray(self.grid_shape, dtype=np.int64), candidates, firing)
+        return firing
+
+    def _competition_args(self, n_samples, k, neighbourhood, candidates):
+        """Validated (k, grid offsets, candidates) for the competition kernels."""
+        n = self.n_neurons
         k = self.k if k is None else k
         if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= k <= n:
             raise ValueError(f"k must be an integer in [1, {n}], got {k!r}")
         offsets = neighbourhood_offsets(self.neighbourhood if neighbourhood == "layer" else neighbourhood)
-        score = pre
-        if candidates is not None:
-            candidates = np.asarray(candidates, dtype=bool)
-            if candidates.shape != pre.shape:
-                raise ValueError(f"candidates must have shape {pre.shape}, got {candidates.shape}")
+        if candidates is None:
+            candidates = np.ones((n_samples, n), dtype=bool)
+        else:
+            candidates = np.atleast_2d(np.asarray(candidates, dtype=bool))
+            if candidates.shape != (n_samples, n):
+                raise ValueError(f"candidates must have shape ({n_samples}, {n}), got {candidates.shape}")
             if np.any(candidates.sum(axis=1) < k):
                 raise ValueError(f"every sample needs at least k={k} candidate neurons")
-            score = np.where(candidates, pre, -np.inf)
-        winners = self._top_k(score, k)
-        return self._spread(winners, offsets)
+        return int(k), offsets, candidates
 
-    @staticmethod
-    def _top_k(score: np.ndarray, k: int) -> np.ndarray:
-        # Ties are common, not rare: neighbours updated together at age 1 share
-        # one direction, so their cosines agree up to rounding. Pre-responses
-        # equal to 12 decimals count as tied and go to the lower index.
-        key = np.round(score, _TIE_DECIMALS)
-        if k == 1:
-            return np.argmax(key, axis=1)[:, None]
-        return np.argsort(-key, axis=1, kind="stable")[:, :k]
+    def _schedule_array(self) -> np.ndarray:
+        s = self.schedule or AmnesicSchedule()
+        return np.array([s.t1, s.t2, s.c, s.r], dtype=np.float64)
 
-    def _spread(self, winners: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-        """Firing mask (n_samples, n_neurons) of the winners and their in-grid neighbours."""
-        grid = np.asarray(self.grid_shape)
-        n_samples = len(winners)
-        firing = np.zeros((n_samples, self.n_neurons), dtype=bool)
-        if len(offsets) == 1:
-            np.put_along_axis(firing, winners, True, axis=1)
-            return firing
-        coords = np.stack(np.unravel_index(winners, self.grid_shape), axis=-1)  # (S, k, 3)
-        cells = coords[:, :, None, :] + offsets[None, None, :, :]  # (S, k, M, 3)
-        inside = np.all((cells >= 0) & (cells < grid), axis=-1)
-        flat = np.ravel_multi_index(tuple(np.where(inside[..., None], cells, 0).transpose(3, 0, 1, 2)), self.grid_shape)
-        rows = np.broadcast_to(np.arange(n_samples)[:, None, None], flat.shape)
-        firing[rows[inside], flat[inside]] = True
-        return firing
+    def _kernel_inputs(self, X, Z):
+        """Inputs as the kernels take them: X as (S, 1 or n, d), Z and top-down as 2-D (maybe empty)."""
+        X3 = X[:, None, :] if X.ndim == 2 else X
+        Z2 = np.zeros((len(X), 0)) if Z is None else Z
+        T = self.top_down_ if self.top_down_ is not None else np.zeros((self.n_neurons, 0))
+        return np.ascontiguousarray(X3), np.ascontiguousarray(Z2), T
 
     # -------------------------------------------------------------- learning
     def learn(self, X, Z=None, response=None, firing=None) -> "InPlaceLayer":
@@ -393,26 +380,12 @@ class InPlaceLayer(BaseEstimator):
         if response is None:
             raise ValueError("learn needs the responses y of Eq. 4.11 (e.g. from compete)")
         response = self._check_response(response, len(X))
-        if firing is None:
-            firing = response != 0
-        firing = np.asarray(firing, dtype=bool)
+        firing = response != 0 if firing is None else np.atleast_2d(np.asarray(firing, dtype=bool))
         if firing.shape != response.shape:
             raise ValueError(f"firing must have shape {response.shape}, got {firing.shape}")
-        for t in range(len(X)):
-            self._hebbian_step(X[t], None if Z is None else Z[t], response[t], np.flatnonzero(firing[t]))
+        X3, Z2, T = self._kernel_inputs(X, Z)
+        _learn_kernel(X3, Z2, Z is not None, self.bottom_up_, T, self.ages_, response, firing, self._schedule_array())
         return self
-
-    def _hebbian_step(self, x, z, y, idx) -> None:
-        """Eq. 4.11 for the firing rows ``idx`` of one sample (in place)."""
-        if len(idx) == 0:
-            return
-        phi = learning_rate(self.ages_[idx], self.schedule)[:, None]
-        gain = phi * y[idx, None]
-        x_rows = x if x.ndim == 1 else x[idx]
-        self.bottom_up_[idx] = (1.0 - phi) * self.bottom_up_[idx] + gain * x_rows
-        if z is not None:
-            self.top_down_[idx] = (1.0 - phi) * self.top_down_[idx] + gain * z
-        self.ages_[idx] += 1
 
     def update(self, X, Z=None, *, k=None, neighbourhood="layer", candidates=None) -> np.ndarray:
         """Online learning: for each sample, respond with the current weights, then learn.
@@ -424,36 +397,125 @@ class InPlaceLayer(BaseEstimator):
         self._ensure_initialized()
         X = self._check_bottom_up(X)
         Z = self._check_top_down(Z, len(X))
-        offsets = neighbourhood_offsets(self.neighbourhood if neighbourhood == "layer" else neighbourhood)
-        k = self.k if k is None else k
-        if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= k <= self.n_neurons:
-            raise ValueError(f"k must be an integer in [1, {self.n_neurons}], got {k!r}")
-        if candidates is not None:
-            candidates = np.asarray(candidates, dtype=bool)
-            if candidates.shape != (len(X), self.n_neurons) or np.any(candidates.sum(axis=1) < k):
-                raise ValueError(
-                    f"candidates must be a bool array of shape ({len(X)}, {self.n_neurons}) with >= {k} per row"
-                )
+        k, offsets, candidates = self._competition_args(len(X), k, neighbourhood, candidates)
+        X3, Z2, T = self._kernel_inputs(X, Z)
         responses = np.zeros((len(X), self.n_neurons))
-        W_unit = _cosine_rows(self.bottom_up_)
-        T_unit = _cosine_rows(self.top_down_) if Z is not None else None
-        for t in range(len(X)):
-            x = X[t : t + 1]
-            z = None if Z is None else Z[t : t + 1]
-            score = pre = self._pre_response(x, z, W_unit, T_unit)
-            if candidates is not None:
-                score = np.where(candidates[t], pre, -np.inf)
-            idx = np.flatnonzero(self._spread(self._top_k(score, k), offsets)[0])
-            y = np.zeros(self.n_neurons)
-            y[idx] = pre[0, idx]
-            responses[t] = y
-            self._hebbian_step(X[t], None if Z is None else Z[t], y, idx)
-            # Only the updated rows changed: renormalise just those.
-            W_unit[idx] = _cosine_rows(self.bottom_up_[idx])
-            if T_unit is not None:
-                T_unit[idx] = _cosine_rows(self.top_down_[idx])
+        _online_kernel(
+            X3, Z2, Z is not None, self.bottom_up_, T, self.ages_, float(self.alpha), k, offsets,
+            np.asarray(self.grid_shape, dtype=np.int64), candidates, self._schedule_array(), responses,
+        )
         return responses
 
     def respond(self, X, Z=None, *, k=None, neighbourhood="layer", candidates=None) -> np.ndarray:
         """Responses without learning: ``compete(pre_response(X, Z))``, batched."""
         return self.compete(self.pre_response(X, Z), k=k, neighbourhood=neighbourhood, candidates=candidates)
+
+
+# ------------------------------------------------------------------ kernels
+# One sample at a time, compiled: each sample's competition depends on the
+# weights the previous sample left, so the loop over samples cannot be
+# batched, and in NumPy its per-sample overhead dominates. Neuron grids are
+# C-ordered: neuron (r, c, d) is index (r * cols + c) * depth + d.
+
+
+@njit(cache=True)
+def _compete_row(pre, k, offsets, grid, candidates, firing):
+    """Top-k of ``pre`` among ``candidates`` plus their grid neighbours -> ``firing`` (bool, in place)."""
+    n = pre.shape[0]
+    key = np.empty(n)
+    for i in range(n):
+        key[i] = np.round(pre[i], _TIE_DECIMALS) if candidates[i] else -np.inf
+    rows, cols, depth = grid[0], grid[1], grid[2]
+    for _ in range(k):
+        best = 0
+        for i in range(1, n):
+            if key[i] > key[best]:
+                best = i
+        key[best] = -np.inf
+        r, c, d = best // (cols * depth), (best // depth) % cols, best % depth
+        for m in range(offsets.shape[0]):
+            rr, cc, dd = r + offsets[m, 0], c + offsets[m, 1], d + offsets[m, 2]
+            if 0 <= rr < rows and 0 <= cc < cols and 0 <= dd < depth:
+                firing[(rr * cols + cc) * depth + dd] = True
+
+
+@njit(cache=True)
+def _firing_kernel(pre, k, offsets, grid, candidates, firing):
+    for t in range(pre.shape[0]):
+        _compete_row(pre[t], k, offsets, grid, candidates[t], firing[t])
+
+
+@njit(cache=True)
+def _learn_row(x, z, has_z, W, T, ages, y, firing, schedule):
+    """Eq. 4.11 / 5.7 for the firing neurons of one sample; x is (1 or n, d)."""
+    local = x.shape[0] > 1
+    t1, t2, c, r = schedule[0], schedule[1], schedule[2], schedule[3]
+    for i in range(W.shape[0]):
+        if not firing[i]:
+            continue
+        phi = phi_scalar(float(ages[i]), t1, t2, c, r)
+        gain = phi * y[i]
+        xi = x[i] if local else x[0]
+        W[i] = (1.0 - phi) * W[i] + gain * xi
+        if has_z:
+            T[i] = (1.0 - phi) * T[i] + gain * z
+        ages[i] += 1
+
+
+@njit(cache=True)
+def _learn_kernel(X, Z, has_z, W, T, ages, Y, firing, schedule):
+    for t in range(X.shape[0]):
+        _learn_row(X[t], Z[t], has_z, W, T, ages, Y[t], firing[t], schedule)
+
+
+@njit(cache=True)
+def _cosine(a, na, b, nb):
+    if na == 0.0 or nb == 0.0:
+        return 0.0
+    return np.dot(a, b) / (na * nb)
+
+
+@njit(cache=True)
+def _row_norms(W, out):
+    for i in range(W.shape[0]):
+        out[i] = np.sqrt(np.dot(W[i], W[i]))
+
+
+@njit(cache=True)
+def _online_kernel(X, Z, has_z, W, T, ages, alpha, k, offsets, grid, candidates, schedule, Y):
+    """The developmental loop: per sample, Eq. 4.10 pre-response -> competition -> Eq. 4.11."""
+    n = W.shape[0]
+    local = X.shape[1] > 1
+    pre = np.empty(n)
+    firing = np.zeros(n, dtype=np.bool_)
+    w_norm = np.empty(n)
+    t_norm = np.empty(n)
+    _row_norms(W, w_norm)
+    _row_norms(T, t_norm)
+    for t in range(X.shape[0]):
+        x0 = X[t, 0]
+        x0_norm = np.sqrt(np.dot(x0, x0))
+        z_norm = np.sqrt(np.dot(Z[t], Z[t])) if has_z else 0.0
+        if not local:
+            dots = W @ x0  # one matrix-vector product (BLAS) for a shared input
+        for i in range(n):
+            if local:
+                xi = X[t, i]
+                pre[i] = (1.0 - alpha) * _cosine(W[i], w_norm[i], xi, np.sqrt(np.dot(xi, xi)))
+            elif w_norm[i] > 0.0:
+                pre[i] = (1.0 - alpha) * dots[i] / (w_norm[i] * x0_norm)
+            else:
+                pre[i] = 0.0
+            if has_z:
+                pre[i] += alpha * _cosine(T[i], t_norm[i], Z[t], z_norm)
+        firing[:] = False
+        _compete_row(pre, k, offsets, grid, candidates[t], firing)
+        for i in range(n):
+            if firing[i]:
+                Y[t, i] = pre[i]
+        _learn_row(X[t], Z[t], has_z, W, T, ages, Y[t], firing, schedule)
+        for i in range(n):
+            if firing[i]:
+                w_norm[i] = np.sqrt(np.dot(W[i], W[i]))
+                if has_z:
+                    t_norm[i] = np.sqrt(np.dot(T[i], T[i]))

@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit, vectorize
 
 from cortexdev.io import register
 
@@ -141,12 +142,29 @@ def amnesic_mu(n, schedule: AmnesicSchedule | None = None):
     """
     ages = _ages(n)
     s = schedule or DEFAULT_SCHEDULE
-    mu = np.where(
-        ages <= s.t1,
-        0.0,
-        np.where(ages <= s.t2, s.c * (ages - s.t1) / (s.t2 - s.t1), s.c + (ages - s.t2) / s.r),
-    )
-    return mu if mu.ndim else float(mu)
+    mu = _mu_ufunc(ages, s.t1, s.t2, s.c, s.r)
+    return mu if np.ndim(mu) else float(mu)
+
+
+@njit(cache=True)
+def mu_scalar(n: float, t1: float, t2: float, c: float, r: float) -> float:
+    """Eq. 3.18 for one age; the single implementation, also called from compiled kernels."""
+    if n <= t1:
+        return 0.0
+    if n <= t2:
+        return c * (n - t1) / (t2 - t1)
+    return c + (n - t2) / r
+
+
+@njit(cache=True)
+def phi_scalar(n: float, t1: float, t2: float, c: float, r: float) -> float:
+    """Phi(n) = (1 + mu(n)) / n for one age (Eq. 4.11), for compiled kernels."""
+    return (1.0 + mu_scalar(n, t1, t2, c, r)) / n
+
+
+@vectorize(["float64(float64, float64, float64, float64, float64)"], cache=True)
+def _mu_ufunc(n, t1, t2, c, r):
+    return mu_scalar(n, t1, t2, c, r)
 
 
 def learning_rate(n, schedule: AmnesicSchedule | None = None):
