@@ -1,0 +1,224 @@
+"""CCIPCA against scikit-learn's IncrementalPCA on the same sample stream.
+
+Both learn the top-k principal subspace from a stream of n samples. CCIPCA
+(``cortexdev.decomposition.CCIPCA``) updates once per sample inside one
+compiled loop; IncrementalPCA updates once per batch with an SVD of
+(k + batch) x d. For each data set and k the script reports the time per
+sample, the ratio to ``CCIPCA.fit``, and the accuracy of each method against
+``numpy.linalg.eigh`` of the stream's sample covariance: the mean |cosine|
+of component i with eigenvector i, and the largest principal angle between
+the two k-dimensional subspaces (``scipy.linalg.subspace_angles``).
+
+Data: a known spectrum (random orthogonal basis, eigenvalues 40 * 0.7**i, a
+mean offset) at d = 256 and d = 64, and 16x16 natural-image patches
+(``cortexdev.data.sample_patches``, d = 256).
+
+Run from the repository root::
+
+    OPENBLAS_NUM_THREADS=1 PYTHONPATH=src python benchmarks/bench_ccipca.py [--quick] [--json PATH]
+"""
+
+import os
+
+# Before numpy is imported: BLAS reads its thread count once, when it loads.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
+import argparse
+import json
+import platform
+import statistics
+import time
+from dataclasses import asdict, dataclass
+
+import numba
+import numpy as np
+import scipy
+import scipy.linalg
+import sklearn
+from sklearn.decomposition import IncrementalPCA
+from threadpoolctl import threadpool_info, threadpool_limits
+
+from cortexdev.data import natural_images, sample_patches
+from cortexdev.decomposition import CCIPCA
+
+
+@dataclass(frozen=True)
+class Config:
+    """Sizes of one benchmark run."""
+
+    n_samples: int = 20_000
+    """Length of the stream every method sees, per data set."""
+    dims: tuple[int, ...] = (256, 64)
+    """Input dimensions of the known-spectrum data sets."""
+    ks: tuple[int, ...] = (5, 10)
+    """Numbers of components learned."""
+    large_batch: int = 500
+    """IncrementalPCA batch of the batched regime; the per-sample regime uses 2 * k."""
+    patch_size: int = 16
+    """Side of the natural-image patches (d = patch_size**2)."""
+    repeats: int = 5
+    """Timed runs per method; the median is reported. One untimed run comes first."""
+    seed: int = 0
+    """Seed of the synthetic data and of the patch positions."""
+
+
+QUICK = Config(n_samples=3_000, repeats=3)
+
+
+def known_spectrum(n_samples: int, d: int, rng: np.random.Generator) -> np.ndarray:
+    """Gaussian samples with covariance Q diag(40 * 0.7**i) Q^T around a non-zero mean."""
+    basis, _ = np.linalg.qr(rng.standard_normal((d, d)))
+    eigenvalues = 40.0 * 0.7 ** np.arange(d)
+    mean = 10.0 + rng.standard_normal(d)
+    return mean + (rng.standard_normal((n_samples, d)) * np.sqrt(eigenvalues)) @ basis.T
+
+
+def top_eigenvectors(X: np.ndarray, k: int) -> tuple[np.ndarray, float]:
+    """The k leading eigenvectors (d, k) of the sample covariance, and the eigen-gap lambda_k / lambda_k+1.
+
+    A gap near 1 means the k-th and (k+1)-th directions are nearly
+    interchangeable, so any estimate of the top-k subspace is ill-conditioned.
+    """
+    values, vectors = np.linalg.eigh(np.cov(X, rowvar=False))
+    values, vectors = values[::-1], vectors[:, ::-1]
+    return vectors[:, :k], float(values[k - 1] / values[k])
+
+
+def accuracy(components: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
+    """(mean |cos(component i, eigenvector i)|, largest principal angle in degrees)."""
+    unit = components / np.linalg.norm(components, axis=1, keepdims=True)
+    cosines = np.abs(np.sum(unit * reference.T, axis=1))
+    angles = scipy.linalg.subspace_angles(unit.T, reference)
+    return float(cosines.mean()), float(np.degrees(angles.max()))
+
+
+def stream(model, X: np.ndarray, chunk: int):
+    """``model.partial_fit`` on consecutive chunks of X, in order."""
+    for start in range(0, len(X), chunk):
+        model.partial_fit(X[start : start + chunk])
+    return model
+
+
+def methods(k: int, large_batch: int):
+    """(label, learn(X) -> fitted model) of every method; the first is the reference time."""
+    small = 2 * k
+    return [
+        ("CCIPCA fit(X)", lambda X: CCIPCA(n_components=k).fit(X)),
+        (f"CCIPCA partial_fit, chunks of {small}", lambda X: stream(CCIPCA(n_components=k), X, small)),
+        (f"IncrementalPCA batch_size={small}", lambda X: stream(IncrementalPCA(k, batch_size=small), X, small)),
+        (
+            f"IncrementalPCA batch_size={large_batch}",
+            lambda X: stream(IncrementalPCA(k, batch_size=large_batch), X, large_batch),
+        ),
+    ]
+
+
+def median_seconds(learn, X: np.ndarray, repeats: int):
+    """Median wall time of ``repeats`` fresh runs over X, after one untimed run (numba compile, caches)."""
+    model = learn(X)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        model = learn(X)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), model
+
+
+def machine() -> dict:
+    cpu = "unknown"
+    with open("/proc/cpuinfo") as cpuinfo:
+        for line in cpuinfo:
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    return {
+        "cpu": cpu,
+        "cores": len(os.sched_getaffinity(0)),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "scikit-learn": sklearn.__version__,
+        "numba": numba.__version__,
+    }
+
+
+def blas_summary() -> list[str]:
+    return [
+        f"{pool['internal_api']} {pool.get('version')} ({pool.get('threading_layer', '?')} threading, "
+        f"{pool.get('architecture', '?')}), num_threads={pool['num_threads']}: {pool['filepath']}"
+        for pool in threadpool_info()
+    ]
+
+
+def print_table(header, rows):
+    widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows)]
+    for i, line in enumerate([header, *rows]):
+        print("  ".join(str(cell).rjust(w) if j else str(cell).ljust(w) for j, (cell, w) in enumerate(zip(line, widths))))
+        if i == 0:
+            print("  ".join("-" * w for w in widths))
+
+
+def run(config: Config) -> list[dict]:
+    rng = np.random.default_rng(config.seed)
+    datasets = [(f"spectrum 40*0.7^i, d={d}", known_spectrum(config.n_samples, d, rng)) for d in config.dims]
+    patches = sample_patches(natural_images("train"), config.n_samples, config.patch_size, rng=config.seed)
+    datasets.append((f"natural patches {config.patch_size}x{config.patch_size}", patches))
+
+    results = []
+    for name, X in datasets:
+        for k in config.ks:
+            reference, gap = top_eigenvectors(X, k)
+            base = None
+            for label, learn in methods(k, config.large_batch):
+                seconds, model = median_seconds(learn, X, config.repeats)
+                base = seconds if base is None else base
+                mean_cos, max_angle = accuracy(model.components_, reference)
+                results.append(
+                    {
+                        "data": name, "d": X.shape[1], "k": k, "eigengap": gap, "method": label,
+                        "us_per_sample": seconds / len(X) * 1e6, "ratio_to_ccipca_fit": seconds / base,
+                        "mean_abs_cos": mean_cos, "max_angle_deg": max_angle,
+                    }
+                )
+    return results
+
+
+def report(results: list[dict]) -> None:
+    header = ["data", "k", "l_k/l_k+1", "method", "us/sample", "t / t(CCIPCA fit)", "mean|cos|", "max angle (deg)"]
+    rows = [
+        [r["data"], r["k"], f"{r['eigengap']:.3f}", r["method"], f"{r['us_per_sample']:.2f}", f"{r['ratio_to_ccipca_fit']:.2f}",
+         f"{r['mean_abs_cos']:.4f}", f"{r['max_angle_deg']:.2f}"]
+        for r in results
+    ]
+    print_table(header, rows)
+    print("\nRatio IncrementalPCA time / CCIPCA fit time (> 1: CCIPCA is faster):")
+    for r in results:
+        if r["method"].startswith("IncrementalPCA"):
+            print(f"  {r['data']}, k={r['k']}, {r['method']}: {r['ratio_to_ccipca_fit']:.2f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes (a smoke run, < 30 s)")
+    parser.add_argument("--json", metavar="PATH", help="also write the numbers to this JSON file")
+    args = parser.parse_args()
+    config = QUICK if args.quick else Config()
+
+    with threadpool_limits(limits=1):
+        info = machine()
+        print("machine:", ", ".join(f"{key} {value}" for key, value in info.items()))
+        print("BLAS (threadpoolctl):")
+        blas = blas_summary()
+        for line in blas:
+            print("  " + line)
+        print("config:", asdict(config), "\n")
+        results = run(config)
+    report(results)
+    if args.json:
+        with open(args.json, "w") as file:
+            json.dump({"machine": info, "blas": blas, "config": asdict(config), "results": results}, file, indent=2)
+
+
+if __name__ == "__main__":
+    main()
