@@ -348,11 +348,18 @@ class InPlaceLayer(BaseEstimator):
         return np.array([s.t1, s.t2, s.c, s.r], dtype=np.float64)
 
     def _kernel_inputs(self, X, Z):
-        """Inputs as the kernels take them: X as (S, 1 or n, d), Z and top-down as 2-D (maybe empty)."""
-        X3 = X[:, None, :] if X.ndim == 2 else X
+        """Inputs as the kernels take them.
+
+        X becomes (S, m, d) with ``rows[i]`` the row neuron i reads (m = 1
+        for a shared input); Z and the top-down weights are 2-D, maybe empty.
+        """
+        if X.ndim == 2:
+            X3, rows = X[:, None, :], np.zeros(self.n_neurons, dtype=np.int64)
+        else:
+            X3, rows = X, np.arange(self.n_neurons, dtype=np.int64)
         Z2 = np.zeros((len(X), 0)) if Z is None else Z
         T = self.top_down_ if self.top_down_ is not None else np.zeros((self.n_neurons, 0))
-        return np.ascontiguousarray(X3), np.ascontiguousarray(Z2), T
+        return np.ascontiguousarray(X3), rows, np.ascontiguousarray(Z2), T
 
     # -------------------------------------------------------------- learning
     def learn(self, X, Z=None, response=None, firing=None) -> "InPlaceLayer":
@@ -383,8 +390,8 @@ class InPlaceLayer(BaseEstimator):
         firing = response != 0 if firing is None else np.atleast_2d(np.asarray(firing, dtype=bool))
         if firing.shape != response.shape:
             raise ValueError(f"firing must have shape {response.shape}, got {firing.shape}")
-        X3, Z2, T = self._kernel_inputs(X, Z)
-        _learn_kernel(X3, Z2, Z is not None, self.bottom_up_, T, self.ages_, response, firing, self._schedule_array())
+        X3, rows, Z2, T = self._kernel_inputs(X, Z)
+        _learn_kernel(X3, rows, Z2, Z is not None, self.bottom_up_, T, self.ages_, response, firing, self._schedule_array())
         return self
 
     def update(self, X, Z=None, *, k=None, neighbourhood="layer", candidates=None) -> np.ndarray:
@@ -398,10 +405,10 @@ class InPlaceLayer(BaseEstimator):
         X = self._check_bottom_up(X)
         Z = self._check_top_down(Z, len(X))
         k, offsets, candidates = self._competition_args(len(X), k, neighbourhood, candidates)
-        X3, Z2, T = self._kernel_inputs(X, Z)
+        X3, rows, Z2, T = self._kernel_inputs(X, Z)
         responses = np.zeros((len(X), self.n_neurons))
         _online_kernel(
-            X3, Z2, Z is not None, self.bottom_up_, T, self.ages_, float(self.alpha), k, offsets,
+            X3, rows, Z2, Z is not None, self.bottom_up_, T, self.ages_, float(self.alpha), k, offsets,
             np.asarray(self.grid_shape, dtype=np.int64), candidates, self._schedule_array(), responses,
         )
         return responses
@@ -446,26 +453,28 @@ def _firing_kernel(pre, k, offsets, grid, candidates, firing):
 
 
 @njit(cache=True)
-def _learn_row(x, z, has_z, W, T, ages, y, firing, schedule):
-    """Eq. 4.11 / 5.7 for the firing neurons of one sample; x is (1 or n, d)."""
-    local = x.shape[0] > 1
+def _learn_row(x, rows, z, has_z, W, T, ages, y, firing, schedule):
+    """Eq. 4.11 / 5.7 for the firing neurons of one sample.
+
+    Neuron i's bottom-up input is ``x[rows[i]]`` (x is (m, d)): one shared row,
+    or one receptive field per neuron, or windows shared by several neurons.
+    """
     t1, t2, c, r = schedule[0], schedule[1], schedule[2], schedule[3]
     for i in range(W.shape[0]):
         if not firing[i]:
             continue
         phi = phi_scalar(float(ages[i]), t1, t2, c, r)
         gain = phi * y[i]
-        xi = x[i] if local else x[0]
-        W[i] = (1.0 - phi) * W[i] + gain * xi
+        W[i] = (1.0 - phi) * W[i] + gain * x[rows[i]]
         if has_z:
             T[i] = (1.0 - phi) * T[i] + gain * z
         ages[i] += 1
 
 
 @njit(cache=True)
-def _learn_kernel(X, Z, has_z, W, T, ages, Y, firing, schedule):
+def _learn_kernel(X, rows, Z, has_z, W, T, ages, Y, firing, schedule):
     for t in range(X.shape[0]):
-        _learn_row(X[t], Z[t], has_z, W, T, ages, Y[t], firing[t], schedule)
+        _learn_row(X[t], rows, Z[t], has_z, W, T, ages, Y[t], firing[t], schedule)
 
 
 @njit(cache=True)
@@ -482,30 +491,32 @@ def _row_norms(W, out):
 
 
 @njit(cache=True)
-def _online_kernel(X, Z, has_z, W, T, ages, alpha, k, offsets, grid, candidates, schedule, Y):
+def _online_kernel(X, rows, Z, has_z, W, T, ages, alpha, k, offsets, grid, candidates, schedule, Y):
     """The developmental loop: per sample, Eq. 4.10 pre-response -> competition -> Eq. 4.11."""
     n = W.shape[0]
-    local = X.shape[1] > 1
+    shared = X.shape[1] == 1
     pre = np.empty(n)
     firing = np.zeros(n, dtype=np.bool_)
     w_norm = np.empty(n)
     t_norm = np.empty(n)
+    x_norm = np.empty(X.shape[1])
+    dots = np.empty(n)
     _row_norms(W, w_norm)
     _row_norms(T, t_norm)
     for t in range(X.shape[0]):
-        x0 = X[t, 0]
-        x0_norm = np.sqrt(np.dot(x0, x0))
+        x = X[t]
+        _row_norms(x, x_norm)
         z_norm = np.sqrt(np.dot(Z[t], Z[t])) if has_z else 0.0
-        if not local:
-            dots = W @ x0  # one matrix-vector product (BLAS) for a shared input
+        if shared:
+            dots[:] = W @ x[0]  # one matrix-vector product (BLAS) for a shared input
         for i in range(n):
-            if local:
-                xi = X[t, i]
-                pre[i] = (1.0 - alpha) * _cosine(W[i], w_norm[i], xi, np.sqrt(np.dot(xi, xi)))
-            elif w_norm[i] > 0.0:
-                pre[i] = (1.0 - alpha) * dots[i] / (w_norm[i] * x0_norm)
-            else:
+            nx = x_norm[rows[i]]
+            if w_norm[i] == 0.0 or nx == 0.0:
                 pre[i] = 0.0
+            elif shared:
+                pre[i] = (1.0 - alpha) * dots[i] / (w_norm[i] * nx)
+            else:
+                pre[i] = (1.0 - alpha) * np.dot(W[i], x[rows[i]]) / (w_norm[i] * nx)
             if has_z:
                 pre[i] += alpha * _cosine(T[i], t_norm[i], Z[t], z_norm)
         firing[:] = False
@@ -513,7 +524,7 @@ def _online_kernel(X, Z, has_z, W, T, ages, alpha, k, offsets, grid, candidates,
         for i in range(n):
             if firing[i]:
                 Y[t, i] = pre[i]
-        _learn_row(X[t], Z[t], has_z, W, T, ages, Y[t], firing, schedule)
+        _learn_row(x, rows, Z[t], has_z, W, T, ages, Y[t], firing, schedule)
         for i in range(n):
             if firing[i]:
                 w_norm[i] = np.sqrt(np.dot(W[i], W[i]))
