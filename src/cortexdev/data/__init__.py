@@ -37,6 +37,8 @@ __all__ = [
     "natural_images",
     "paper_objects",
     "sample_patches",
+    "where_what_stimuli",
+    "fashion_objects",
 ]
 
 # Fixed split of the background photographs. Each side mixes scenes (camera,
@@ -536,3 +538,6 @@ def sample_patches(images: Sequence[np.ndarray], n: int, size: int, *, rng) -> n
         windows = sliding_window_view(arrays[k], (size, size))
         patches[chosen] = windows[rows[chosen], cols[chosen]].reshape(-1, size * size)
     return patches
+
+
+from cortexdev.data.stimuli import fashion_objects, where_what_stimuli  # noqa: E402

@@ -1,0 +1,340 @@
+"""Compiled cortex computations of the Where-What Network (§5.6-5.7).
+
+One stimulus at a time: each presentation's competitions depend on the
+weights the previous one left. The learning rule and the competition are the
+in-place layer's own kernels (``cortexdev.layers``); this module only wires
+them: V2 -> PP/IT -> PM/TM, with V2's top-down input the PP and IT responses
+of the previous iteration.
+
+Neuron grids are C-ordered (``(r * cols + c) * depth + d``), so V2 neuron i
+sits at position ``i // depth`` and reads that position's window.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from cortexdev.layers import _TIE_DECIMALS, _compete_row, _learn_row
+
+WINDOW_WINNER, GLOBAL_WINNER = 0, 1
+
+
+@njit(cache=True)
+def windows_of(image, size, center, out):
+    """All size x size windows of ``image`` (stagger 1), flattened, optionally mean-centred."""
+    n_pos = image.shape[0] - size + 1
+    for r in range(n_pos):
+        for c in range(n_pos):
+            p = r * n_pos + c
+            k = 0
+            for a in range(size):
+                for b in range(size):
+                    out[p, k] = image[r + a, c + b]
+                    k += 1
+            if center:
+                out[p] -= out[p].mean()
+
+
+@njit(cache=True, fastmath=True)
+def v2_bottom_up(image, W, w_norm, size, depth, center, out):
+    """V2-L4 pre-responses (Eq. 5.2) of one image: the cosine of each neuron with its window.
+
+    Reads the windows in place from the image. With centring,
+    ``w . (x - m) = w . x - m sum(w)`` and ``|x - m|^2 = |x|^2 - size^2 m^2``.
+    """
+    n_pos = image.shape[0] - size + 1
+    k = size * size
+    for r in range(n_pos):
+        for c in range(n_pos):
+            total = 0.0
+            squares = 0.0
+            for a in range(size):
+                for b in range(size):
+                    v = image[r + a, c + b]
+                    total += v
+                    squares += v * v
+            mean = total / k if center else 0.0
+            x_norm = np.sqrt(max(squares - k * mean * mean, 0.0))
+            for d in range(depth):
+                i = (r * n_pos + c) * depth + d
+                if w_norm[i] == 0.0 or x_norm == 0.0:
+                    out[i] = 0.0
+                    continue
+                w = W[i]
+                dot = 0.0
+                w_sum = 0.0
+                for a in range(size):
+                    row = image[r + a, c : c + size]
+                    base = a * size
+                    for b in range(size):
+                        dot += w[base + b] * row[b]
+                        w_sum += w[base + b]
+                out[i] = (dot - mean * w_sum) / (w_norm[i] * x_norm)
+
+
+@njit(cache=True)
+def v2_bottom_up_batch(images, W, size, depth, center, out):
+    w_norm = np.empty(W.shape[0])
+    _norms(W, w_norm)
+    for s in range(images.shape[0]):
+        v2_bottom_up(images[s], W, w_norm, size, depth, center, out[s])
+
+
+@njit(cache=True)
+def _norms(W, out):
+    for i in range(W.shape[0]):
+        out[i] = np.sqrt(np.dot(W[i], W[i]))
+
+
+@njit(cache=True)
+def _argmax(values, candidates):
+    """Index of the largest value among candidates, ties (to 12 decimals) to the lower index."""
+    best = -1
+    best_key = -np.inf
+    for i in range(values.shape[0]):
+        if candidates[i]:
+            key = np.round(values[i], _TIE_DECIMALS)
+            if best < 0 or key > best_key:
+                best, best_key = i, key
+    return best
+
+
+@njit(cache=True)
+def _sparse_cosine(W, w_norm, y, out):
+    """out[i] = cos(W[i], y) using only the non-zero entries of y (responses are sparse)."""
+    nz = np.flatnonzero(y)
+    y_norm = np.sqrt(np.dot(y, y))
+    for i in range(W.shape[0]):
+        if w_norm[i] == 0.0 or y_norm == 0.0:
+            out[i] = 0.0
+        else:
+            s = 0.0
+            for j in nz:
+                s += W[i, j] * y[j]
+            out[i] = s / (w_norm[i] * y_norm)
+
+
+@njit(cache=True)
+def _one_hot_cosine(T, t_norm, index, out):
+    """out[i] = cos(T[i], e_index): the top-down pre-response to an imposed motor (Eq. 5.3)."""
+    for i in range(T.shape[0]):
+        out[i] = T[i, index] / t_norm[i] if t_norm[i] > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _compete_area(bottom_up, top_down, alpha, separate, candidates, out):
+    """An area's competition; returns the winner, ``out`` holds the response before top-1.
+
+    Mixed (Eq. 4.10, the in-place layer's rule): out = alpha b + (1 - alpha) t,
+    then top-1. Separate (Eq. 5.4-5.5 read literally): top-1 of L4 and of
+    L2/3 first, then mixed, then top-1 again.
+    """
+    if not separate:
+        for i in range(out.shape[0]):
+            out[i] = alpha * bottom_up[i] + (1.0 - alpha) * top_down[i]
+        return _argmax(out, candidates)
+    out[:] = 0.0
+    i4 = _argmax(bottom_up, candidates)
+    i23 = _argmax(top_down, candidates)
+    out[i4] += alpha * bottom_up[i4]
+    out[i23] += (1.0 - alpha) * top_down[i23]
+    return _argmax(out, candidates)
+
+
+@njit(cache=True)
+def _fire(winner, response, offsets, grid, firing, y):
+    """The winner and its grid neighbours with a positive response fire with that response."""
+    firing[:] = False
+    y[:] = 0.0
+    key = np.full(response.shape[0], -np.inf)
+    key[winner] = 0.0
+    _compete_row(key, 1, offsets, grid, key > -np.inf, firing)
+    for i in range(response.shape[0]):
+        if firing[i] and (i == winner or response[i] > 0.0):
+            y[i] = response[i]
+        else:
+            firing[i] = False
+
+
+@njit(cache=True)
+def _refresh(W, firing, w_norm):
+    for i in range(W.shape[0]):
+        if firing[i]:
+            w_norm[i] = np.sqrt(np.dot(W[i], W[i]))
+
+
+@njit(cache=True)
+def train_kernel(
+    images, positions, types, first_sample, hood_samples, hood_all_layers,
+    object_size, center, pulvinar_winner, separate, alpha_v2, gamma_v2, alpha_pp, alpha_it, n_iterations,
+    offsets, single, schedule,
+    W2, T2, a2, grid2, Wp, Tp, ap, gridp, Wi, Ti, ai, gridi, Wm, Tm, am, Wt, Tt, at,
+    crs2, crsp, crsi, class_p, class_i,
+):
+    """Present each (image, position, type) for ``n_iterations`` network iterations, learning (§5.7)."""
+    n2, npp, nit, nm, nt = W2.shape[0], Wp.shape[0], Wi.shape[0], Wm.shape[0], Wt.shape[0]
+    depth = grid2[2]
+    n_pos = grid2[1]
+    rows2 = np.arange(n2) // depth
+    shared_p = np.zeros(npp, dtype=np.int64)
+    shared_i = np.zeros(nit, dtype=np.int64)
+    shared_m = np.zeros(nm, dtype=np.int64)
+    shared_t = np.zeros(nt, dtype=np.int64)
+    win = np.empty((n_pos * n_pos, object_size * object_size))
+    n4, n23 = np.empty(n2), np.empty(n2)
+    npb, npt, nib, nitd = np.empty(npp), np.empty(npp), np.empty(nit), np.empty(nit)
+    _norms(W2, n4)
+    _norms(T2, n23)
+    _norms(Wp, npb)
+    _norms(Tp, npt)
+    _norms(Wi, nib)
+    _norms(Ti, nitd)
+    b4, b23, mixed, post, y2, out2 = np.empty(n2), np.empty(n2), np.empty(n2), np.empty(n2), np.empty(n2), np.zeros(n2)
+    f2 = np.zeros(n2, dtype=np.bool_)
+    bp, tp, postp, yp = np.empty(npp), np.empty(npp), np.empty(npp), np.empty(npp)
+    fp = np.zeros(npp, dtype=np.bool_)
+    bi, ti, posti, yi = np.empty(nit), np.empty(nit), np.empty(nit), np.empty(nit)
+    fi = np.zeros(nit, dtype=np.bool_)
+    ym, fm = np.zeros(nm), np.zeros(nm, dtype=np.bool_)
+    yt, ft = np.zeros(nt), np.zeros(nt, dtype=np.bool_)
+    pm_in, tm_in = np.zeros(Tp.shape[1]), np.zeros(Ti.shape[1])
+    z2 = np.zeros(npp + nit)
+    pulvinar = np.zeros(n2, dtype=np.bool_)
+    all2 = np.ones(n2, dtype=np.bool_)
+    allp = np.ones(npp, dtype=np.bool_)
+    alli = np.ones(nit, dtype=np.bool_)
+    empty_z = np.zeros(0)
+    for s in range(images.shape[0]):
+        image = images[s]
+        pr, pc, cls = positions[s, 0], positions[s, 1], types[s]
+        position = pr * n_pos + pc
+        hood = first_sample + s < hood_samples
+        windows_of(image, object_size, center, win)
+        v2_bottom_up(image, W2, n4, object_size, depth, center, b4)
+        for i in range(n2):
+            r, c = rows2[i] // n_pos, rows2[i] % n_pos
+            pulvinar[i] = abs(r - pr) <= 1 and abs(c - pc) <= 1  # the 3 x 3 x depth window of Eq. 5.1
+        pm_in[:] = 0.0
+        pm_in[position] = 1.0
+        tm_in[:] = 0.0
+        tm_in[cls] = 1.0
+        z2[:] = 0.0
+        flat = image.ravel()
+        for _ in range(n_iterations):
+            # V2: L4 bottom-up, L2/3 top-down from the previous PP/IT responses, and the pulvinar (Eq. 5.1-5.5).
+            _sparse_cosine(T2, n23, z2, b23)
+            _compete_area(b4, b23, alpha_v2, separate, all2, mixed)
+            for i in range(n2):
+                post[i] = (1.0 - gamma_v2) * mixed[i] + (gamma_v2 if pulvinar[i] else 0.0)
+            if pulvinar_winner == WINDOW_WINNER:
+                for i in range(n2):
+                    out2[i] = alpha_v2 * b4[i] + (1.0 - alpha_v2) * b23[i]
+                winner = _argmax(out2, pulvinar)
+            else:
+                winner = _argmax(post, all2)
+            # Lateral excitation: neighbours learn with the winner (§5.7.1) ...
+            _fire(winner, post, offsets if hood else single, grid2, f2, y2)
+            _learn_row(win, rows2, z2, True, W2, T2, a2, y2, f2, schedule)
+            _refresh(W2, f2, n4)
+            _refresh(T2, f2, n23)
+            for i in range(n2):
+                if f2[i]:
+                    nx = np.sqrt(np.dot(win[rows2[i]], win[rows2[i]]))
+                    b4[i] = np.dot(W2[i], win[rows2[i]]) / (n4[i] * nx) if n4[i] > 0.0 and nx > 0.0 else 0.0
+                    crs2[i] += y2[i] * flat
+            # ... but the cortex's representation sent on is the top-1 winner alone (Eq. 5.6).
+            y2_winner = y2[winner]
+            y2[:] = 0.0
+            y2[winner] = y2_winner
+            # PP and IT: bottom-up from V2, top-down from the imposed PM / TM (gamma = 0).
+            _sparse_cosine(Wp, npb, y2, bp)
+            _one_hot_cosine(Tp, npt, position, tp)
+            wp = _compete_area(bp, tp, alpha_pp, separate, allp, postp)
+            _fire(wp, postp, offsets if hood and hood_all_layers else single, gridp, fp, yp)
+            _sparse_cosine(Wi, nib, y2, bi)
+            _one_hot_cosine(Ti, nitd, cls, ti)
+            wi = _compete_area(bi, ti, alpha_it, separate, alli, posti)
+            _fire(wi, posti, offsets if hood and hood_all_layers else single, gridi, fi, yi)
+            _learn_row(y2.reshape(1, -1), shared_p, pm_in, True, Wp, Tp, ap, yp, fp, schedule)
+            _learn_row(y2.reshape(1, -1), shared_i, tm_in, True, Wi, Ti, ai, yi, fi, schedule)
+            _refresh(Wp, fp, npb)
+            _refresh(Tp, fp, npt)
+            _refresh(Wi, fi, nib)
+            _refresh(Ti, fi, nitd)
+            for j in range(npp):
+                if fp[j]:
+                    crsp[j] += yp[j] * flat
+                    class_p[j, position] += 1
+            for j in range(nit):
+                if fi[j]:
+                    crsi[j] += yi[j] * flat
+                    class_i[j, cls] += 1
+            # PM and TM: the teacher imposes the motor; its neuron learns the pre-motor response.
+            ym[:] = 0.0
+            fm[:] = False
+            ym[position], fm[position] = 1.0, True
+            yt[:] = 0.0
+            ft[:] = False
+            yt[cls], ft[cls] = 1.0, True
+            _learn_row(yp.reshape(1, -1), shared_m, empty_z, False, Wm, Tm, am, ym, fm, schedule)
+            _learn_row(yi.reshape(1, -1), shared_t, empty_z, False, Wt, Tt, at, yt, ft, schedule)
+            z2[:npp] = yp
+            z2[npp:] = yi
+
+
+@njit(cache=True)
+def predict_kernel(
+    images, object_size, center, given_positions, given_types, separate, alpha_v2, alpha_pp, alpha_it, n_iterations,
+    W2, T2, depth, cand2, Wp, Tp, candp, Wi, Ti, candi, Wm, candm, Wt, candt, out_positions, out_types,
+):
+    """Test-time iterations (no pulvinar, no learning).
+
+    ``given_positions[s] >= 0`` imposes PM (position-based attention),
+    ``given_types[s] >= 0`` imposes TM (object-based attention); -1 is free viewing.
+    """
+    n2, npp, nit = W2.shape[0], Wp.shape[0], Wi.shape[0]
+    n4, n23, npb, npt, nib, nitd = np.empty(n2), np.empty(n2), np.empty(npp), np.empty(npp), np.empty(nit), np.empty(nit)
+    nm, nt = np.empty(Wm.shape[0]), np.empty(Wt.shape[0])
+    _norms(W2, n4)
+    _norms(T2, n23)
+    _norms(Wp, npb)
+    _norms(Tp, npt)
+    _norms(Wi, nib)
+    _norms(Ti, nitd)
+    _norms(Wm, nm)
+    _norms(Wt, nt)
+    b4, b23, post = np.empty(n2), np.empty(n2), np.empty(n2)
+    y2, yp, yi = np.zeros(n2), np.zeros(npp), np.zeros(nit)
+    bp, tp, postp = np.empty(npp), np.zeros(npp), np.empty(npp)
+    bi, ti, posti = np.empty(nit), np.zeros(nit), np.empty(nit)
+    pm, tm = np.empty(Wm.shape[0]), np.empty(Wt.shape[0])
+    z2 = np.zeros(npp + nit)
+    for s in range(images.shape[0]):
+        v2_bottom_up(images[s], W2, n4, object_size, depth, center, b4)
+        z2[:] = 0.0
+        tp[:] = 0.0
+        ti[:] = 0.0
+        if given_positions[s] >= 0:
+            _one_hot_cosine(Tp, npt, given_positions[s], tp)
+        if given_types[s] >= 0:
+            _one_hot_cosine(Ti, nitd, given_types[s], ti)
+        for _ in range(n_iterations):
+            _sparse_cosine(T2, n23, z2, b23)
+            w2 = _compete_area(b4, b23, alpha_v2, separate, cand2, post)
+            y2[:] = 0.0
+            y2[w2] = post[w2]
+            _sparse_cosine(Wp, npb, y2, bp)
+            wp = _compete_area(bp, tp, alpha_pp, separate, candp, postp)
+            yp[:] = 0.0
+            yp[wp] = postp[wp]
+            _sparse_cosine(Wi, nib, y2, bi)
+            wi = _compete_area(bi, ti, alpha_it, separate, candi, posti)
+            yi[:] = 0.0
+            yi[wi] = posti[wi]
+            z2[:npp] = yp
+            z2[npp:] = yi
+        _sparse_cosine(Wm, nm, yp, pm)
+        _sparse_cosine(Wt, nt, yi, tm)
+        out_positions[s] = _argmax(pm, candm)
+        out_types[s] = _argmax(tm, candt)

@@ -1,0 +1,382 @@
+"""The Where-What Network (chapter 5): V2, PP, IT, PM, TM and the pulvinar, wired from in-place layers."""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.base import BaseEstimator
+
+from cortexdev.io import register
+from cortexdev.layers import InPlaceLayer, neighbourhood_offsets
+from cortexdev.plasticity import AmnesicSchedule
+from cortexdev.wwn import kernels
+
+__all__ = ["WhereWhatNetwork", "WhereWhatPrediction"]
+
+_PULVINAR_WINNERS = {"window": kernels.WINDOW_WINNER, "global": kernels.GLOBAL_WINNER}
+_HOOD_LAYERS = ("v2", "all")
+_COMPETITIONS = ("mixed", "separate")
+
+
+@dataclass(frozen=True)
+class WhereWhatPrediction:
+    """The motors' answer: PM gives ``positions`` (N, 2) as (row, col), TM gives ``types`` (N,)."""
+
+    positions: np.ndarray
+    types: np.ndarray
+
+
+@register
+class WhereWhatNetwork(BaseEstimator):
+    """Where-What Network: attention and recognition as the motors of one developing network (§5.3-5.7).
+
+    V2 (L4 + L2/3, a grid of positions x ``v2_depth``) sees the image through
+    local receptive fields, one ``object_size`` window per position (stagger
+    1); PP ("where") and IT ("what") are globally connected to V2 and receive
+    top-down input from the position motor PM and the type motor TM. During
+    training the teacher imposes PM, TM and the pulvinar (Eq. 5.1); at test
+    time the motors are computed, and imposing one of them is top-down
+    attention: position-based (PM given, what is there?) or object-based (TM
+    given, where is it?). Every area is an :class:`InPlaceLayer`; learning is
+    Eq. 5.7 with each neuron's amnesic rate.
+
+    Parameters
+    ----------
+    n_types : int
+        Object types (TM neurons).
+    input_size, object_size : int
+        Image side (40) and object/receptive-field side (21); there are
+        ``input_size - object_size + 1`` positions per axis (20).
+    v2_depth : int
+        V2 neurons per position (3).
+    pp_grid, it_grid : (rows, cols)
+        PP and IT neuron grids (20 x 20).
+    alpha_v2, alpha_pp, alpha_it : float
+        Weight of L4 (bottom-up) against L2/3 (top-down) in Eq. 5.5: 0.75 in
+        V2, 0.25 in PP and IT.
+    gamma_v2 : float
+        Weight of the pulvinar in V2's post-response (Eq. 5.5), 0.75.
+    n_iterations : int
+        Network iterations per stimulus (3), so that top-down from PP/IT
+        reaches V2.
+    neighbourhood : tuple
+        Box of neighbours that learn with a winner during the first
+        ``neighbourhood_samples`` presentations (3 x 3 x 1, §5.7.1).
+    neighbourhood_samples : int or None
+        Presentations with neighbourhood updates; None is one epoch of the
+        task, ``n_types`` x positions (2 000).
+    neighbourhood_layers : {"v2", "all"}
+        Where neighbours learn. "v2" (default): V2 only. "all" is the literal
+        reading; in PP/IT a neighbour at age 1 has Phi = 1 and is overwritten
+        with the winner's input, mixing classes.
+    init : {"uniform", "normal", "zeros"}
+        Initial weights (the dissertation: "a gaussian function without any
+        specific feature patterns"); replaced at a neuron's first update.
+    exclude_unfired : bool
+        Neurons that never fired in training (age 1) cannot win at test time
+        (default True); False lets their initial weights compete.
+    center_windows : bool
+        Mean-centre each window before the cosine (default True). Raw positive
+        patches all look alike to a cosine, and convergence is several times
+        slower.
+    pulvinar_winner : {"window", "global"}
+        "window" (default): under the pulvinar the V2 winner is the best
+        mixed pre-response inside the pulvinar window. "global": Eq. 5.4-5.5
+        read literally, a global top-1 of the post-response, which leaves the
+        window's neurons tied at the pulvinar's value.
+    competition : {"mixed", "separate"}
+        "mixed" (default): each area mixes its L4 and L2/3 pre-responses, then
+        takes the top-1 (Eq. 4.10, the in-place layer's own rule), so a
+        top-down signal can shift a close bottom-up competition: attention.
+        "separate": Eq. 5.4-5.5 read literally, top-1 of L4 and of L2/3 apart,
+        then mixed; a top-down winner then beats the bottom-up one only when
+        (1 - alpha) t > alpha b, which in V2 (alpha = 0.75) almost never happens.
+    schedule : AmnesicSchedule or None
+        Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
+    random_state : int or None
+        Seeds the initial weights.
+
+    Examples
+    --------
+    >>> from cortexdev.data import paper_objects, natural_images, where_what_stimuli
+    >>> objects, masks, names = paper_objects(with_masks=True)
+    >>> X, P, T = where_what_stimuli(objects, natural_images("train"), masks=masks, rng=0)
+    >>> net = WhereWhatNetwork(n_types=5, random_state=0).partial_fit(X, P, T)
+    >>> pred = net.predict(X[:10])
+    >>> pred.positions.shape, pred.types.shape
+    ((10, 2), (10,))
+    """
+
+    def __init__(
+        self,
+        n_types=5,
+        input_size=40,
+        object_size=21,
+        v2_depth=3,
+        pp_grid=(20, 20),
+        it_grid=(20, 20),
+        alpha_v2=0.75,
+        gamma_v2=0.75,
+        alpha_pp=0.25,
+        alpha_it=0.25,
+        n_iterations=3,
+        neighbourhood=(3, 3, 1),
+        neighbourhood_samples=None,
+        neighbourhood_layers="v2",
+        init="uniform",
+        exclude_unfired=True,
+        center_windows=True,
+        pulvinar_winner="window",
+        competition="mixed",
+        schedule=None,
+        random_state=None,
+    ):
+        self.n_types = n_types
+        self.input_size = input_size
+        self.object_size = object_size
+        self.v2_depth = v2_depth
+        self.pp_grid = pp_grid
+        self.it_grid = it_grid
+        self.alpha_v2 = alpha_v2
+        self.gamma_v2 = gamma_v2
+        self.alpha_pp = alpha_pp
+        self.alpha_it = alpha_it
+        self.n_iterations = n_iterations
+        self.neighbourhood = neighbourhood
+        self.neighbourhood_samples = neighbourhood_samples
+        self.neighbourhood_layers = neighbourhood_layers
+        self.init = init
+        self.exclude_unfired = exclude_unfired
+        self.center_windows = center_windows
+        self.pulvinar_winner = pulvinar_winner
+        self.competition = competition
+        self.schedule = schedule
+        self.random_state = random_state
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n_positions(self) -> int:
+        """Positions per axis."""
+        return self.input_size - self.object_size + 1
+
+    def _check_params(self) -> None:
+        def integer(name, low):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+
+        for name, low in (("n_types", 1), ("object_size", 1), ("v2_depth", 1), ("n_iterations", 1)):
+            integer(name, low)
+        integer("input_size", self.object_size)
+        for name in ("alpha_v2", "gamma_v2", "alpha_pp", "alpha_it"):
+            value = getattr(self, name)
+            if not isinstance(value, numbers.Real) or not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
+        for name in ("pp_grid", "it_grid"):
+            grid = getattr(self, name)
+            if not isinstance(grid, (tuple, list)) or len(grid) != 2 or any(
+                isinstance(g, bool) or not isinstance(g, numbers.Integral) or g < 1 for g in grid
+            ):
+                raise ValueError(f"{name} must be two positive integers (rows, cols), got {grid!r}")
+        if self.pulvinar_winner not in _PULVINAR_WINNERS:
+            raise ValueError(f"pulvinar_winner must be one of {tuple(_PULVINAR_WINNERS)}, got {self.pulvinar_winner!r}")
+        if self.competition not in _COMPETITIONS:
+            raise ValueError(f"competition must be one of {_COMPETITIONS}, got {self.competition!r}")
+        if self.neighbourhood_layers not in _HOOD_LAYERS:
+            raise ValueError(f"neighbourhood_layers must be one of {_HOOD_LAYERS}, got {self.neighbourhood_layers!r}")
+        if self.neighbourhood_samples is not None:
+            integer("neighbourhood_samples", 0)
+        if self.schedule is not None and not isinstance(self.schedule, AmnesicSchedule):
+            raise TypeError(f"schedule must be an AmnesicSchedule or None, got {type(self.schedule).__name__}")
+        neighbourhood_offsets(self.neighbourhood)
+
+    def _initialize(self) -> None:
+        self._check_params()
+        rng = np.random.default_rng(self.random_state)
+        n_pos, s2 = self.n_positions, self.object_size**2
+        n_pp, n_it = int(np.prod(self.pp_grid)), int(np.prod(self.it_grid))
+
+        def layer(grid, n_inputs, n_top, alpha):
+            return InPlaceLayer(
+                grid=tuple(grid), n_inputs=n_inputs, n_top=n_top, alpha=alpha, k=1,
+                schedule=self.schedule, init=self.init, random_state=int(rng.integers(2**63)),
+            ).initialize()
+
+        # InPlaceLayer's alpha weights top-down; Eq. 5.5's alpha weights L4 (bottom-up).
+        self.v2_ = layer((n_pos, n_pos, self.v2_depth), s2, n_pp + n_it, 1.0 - self.alpha_v2)
+        self.pp_ = layer(tuple(self.pp_grid) + (1,), self.v2_.n_neurons, n_pos * n_pos, 1.0 - self.alpha_pp)
+        self.it_ = layer(tuple(self.it_grid) + (1,), self.v2_.n_neurons, self.n_types, 1.0 - self.alpha_it)
+        self.pm_ = layer((n_pos, n_pos, 1), n_pp, 0, 0.0)
+        self.tm_ = layer((self.n_types, 1, 1), n_it, 0, 0.0)
+        pixels = self.input_size**2
+        self.v2_crs_ = np.zeros((self.v2_.n_neurons, pixels))
+        self.pp_crs_ = np.zeros((n_pp, pixels))
+        self.it_crs_ = np.zeros((n_it, pixels))
+        self.pp_class_counts_ = np.zeros((n_pp, n_pos * n_pos), dtype=np.int64)
+        self.it_class_counts_ = np.zeros((n_it, self.n_types), dtype=np.int64)
+        self.n_samples_seen_ = 0
+
+    # -------------------------------------------------------------- checking
+    def _check_images(self, images) -> np.ndarray:
+        images = np.asarray(images)
+        if images.dtype == object or not np.issubdtype(images.dtype, np.number):
+            raise TypeError(f"images must be numeric, got dtype {images.dtype}")
+        images = images.astype(np.float64, copy=False)
+        if images.ndim == 2:
+            images = images[None]
+        shape = (self.input_size, self.input_size)
+        if images.ndim != 3 or images.shape[1:] != shape:
+            raise ValueError(f"images must have shape (n, {shape[0]}, {shape[1]}), got {images.shape}")
+        if len(images) == 0:
+            raise ValueError("images is an empty batch (0 images)")
+        if not np.all(np.isfinite(images)):
+            raise ValueError("images contain NaN or infinity")
+        return np.ascontiguousarray(images)
+
+    def _check_positions(self, positions, n: int) -> np.ndarray:
+        positions = np.asarray(positions)
+        if positions.ndim == 1 and n == 1:
+            positions = positions[None]
+        if positions.shape != (n, 2) or not np.issubdtype(positions.dtype, np.integer):
+            raise ValueError(f"positions must be integers of shape ({n}, 2) (row, col), got {positions.dtype} {positions.shape}")
+        if positions.min() < 0 or positions.max() >= self.n_positions:
+            raise ValueError(
+                f"positions must lie on the {self.n_positions} x {self.n_positions} grid (0..{self.n_positions - 1}), "
+                f"got values in [{positions.min()}, {positions.max()}]"
+            )
+        return np.ascontiguousarray(positions, dtype=np.int64)
+
+    def _check_types(self, types, n: int) -> np.ndarray:
+        types = np.atleast_1d(np.asarray(types))
+        if types.shape != (n,) or not np.issubdtype(types.dtype, np.integer):
+            raise ValueError(f"types must be integers of shape ({n},), got {types.dtype} {types.shape}")
+        if types.min() < 0 or types.max() >= self.n_types:
+            raise ValueError(f"types must be in 0..{self.n_types - 1}, got values in [{types.min()}, {types.max()}]")
+        return np.ascontiguousarray(types, dtype=np.int64)
+
+    # -------------------------------------------------------------- learning
+    def partial_fit(self, images, positions, types) -> "WhereWhatNetwork":
+        """Learn from each stimulus in order, the teacher imposing PM, TM and the pulvinar (§5.7).
+
+        Parameters
+        ----------
+        images : (N, input_size, input_size) float
+        positions : (N, 2) int, the object's top-left corner (row, col)
+        types : (N,) int
+        """
+        if not hasattr(self, "v2_"):
+            self._check_params()
+        images = self._check_images(images)
+        positions = self._check_positions(positions, len(images))
+        types = self._check_types(types, len(images))
+        if not hasattr(self, "v2_"):
+            self._initialize()
+        hood_samples = (
+            self.n_types * self.n_positions**2 if self.neighbourhood_samples is None else self.neighbourhood_samples
+        )
+        schedule = self.v2_._schedule_array()
+        v2, pp, it, pm, tm = self.v2_, self.pp_, self.it_, self.pm_, self.tm_
+        grid = lambda layer: np.asarray(layer.grid_shape, dtype=np.int64)  # noqa: E731
+        kernels.train_kernel(
+            images, positions, types, self.n_samples_seen_, hood_samples, self.neighbourhood_layers == "all",
+            self.object_size, bool(self.center_windows), _PULVINAR_WINNERS[self.pulvinar_winner],
+            self.competition == "separate", float(self.alpha_v2), float(self.gamma_v2), float(self.alpha_pp), float(self.alpha_it),
+            int(self.n_iterations), neighbourhood_offsets(self.neighbourhood), neighbourhood_offsets(None), schedule,
+            v2.bottom_up_, v2.top_down_, v2.ages_, grid(v2),
+            pp.bottom_up_, pp.top_down_, pp.ages_, grid(pp),
+            it.bottom_up_, it.top_down_, it.ages_, grid(it),
+            pm.bottom_up_, np.zeros((pm.n_neurons, 0)), pm.ages_,
+            tm.bottom_up_, np.zeros((tm.n_neurons, 0)), tm.ages_,
+            self.v2_crs_, self.pp_crs_, self.it_crs_, self.pp_class_counts_, self.it_class_counts_,
+        )
+        self.n_samples_seen_ += len(images)
+        return self
+
+    def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
+        """Forget everything, then :meth:`partial_fit` ``epochs`` times over the stimuli."""
+        self._check_params()
+        images = self._check_images(images)
+        positions = self._check_positions(positions, len(images))
+        types = self._check_types(types, len(images))
+        for name in [k for k in vars(self) if k.endswith("_") and not k.startswith("_")]:
+            delattr(self, name)
+        for _ in range(epochs):
+            self.partial_fit(images, positions, types)
+        return self
+
+    # ------------------------------------------------------------ prediction
+    def v2_bottom_up(self, images) -> np.ndarray:
+        """V2-L4 pre-responses (Eq. 5.2) of a batch of images, (N, n_v2)."""
+        if not hasattr(self, "v2_"):
+            raise ValueError("this WhereWhatNetwork is not trained yet: call partial_fit first")
+        images = self._check_images(images)
+        out = np.empty((len(images), self.v2_.n_neurons))
+        kernels.v2_bottom_up_batch(images, self.v2_.bottom_up_, self.object_size, self.v2_depth, bool(self.center_windows), out)
+        return out
+
+    def _candidates(self, layer: InPlaceLayer) -> np.ndarray:
+        fired = layer.ages_ > 1
+        if not self.exclude_unfired or not fired.any():
+            return np.ones(layer.n_neurons, dtype=bool)
+        return fired
+
+    def predict(self, images, positions=None, types=None) -> WhereWhatPrediction:
+        """Free viewing, or top-down attention with a given position (PM) or type (TM).
+
+        Parameters
+        ----------
+        images : (N, input_size, input_size)
+        positions : (N, 2) int, optional
+            Impose PM: "what is at this position?" (position-based attention).
+        types : (N,) int or int, optional
+            Impose TM: "where is this object?" (object-based attention).
+
+        Returns
+        -------
+        WhereWhatPrediction with ``positions`` (N, 2) from PM and ``types`` (N,) from TM.
+        """
+        if not hasattr(self, "v2_"):
+            raise ValueError("this WhereWhatNetwork is not trained yet: call partial_fit first")
+        images = self._check_images(images)
+        n = len(images)
+        given_p = np.full(n, -1, dtype=np.int64)
+        given_t = np.full(n, -1, dtype=np.int64)
+        if positions is not None:
+            p = self._check_positions(positions, n)
+            given_p = p[:, 0] * self.n_positions + p[:, 1]
+        if types is not None:
+            t = np.broadcast_to(types, (n,)) if np.ndim(types) == 0 else types
+            given_t = self._check_types(t, n)
+        out_p = np.empty(n, dtype=np.int64)
+        out_t = np.empty(n, dtype=np.int64)
+        v2, pp, it, pm, tm = self.v2_, self.pp_, self.it_, self.pm_, self.tm_
+        kernels.predict_kernel(
+            images, self.object_size, bool(self.center_windows), given_p, given_t, self.competition == "separate",
+            float(self.alpha_v2), float(self.alpha_pp), float(self.alpha_it), int(self.n_iterations),
+            v2.bottom_up_, v2.top_down_, self.v2_depth, self._candidates(v2),
+            pp.bottom_up_, pp.top_down_, self._candidates(pp),
+            it.bottom_up_, it.top_down_, self._candidates(it),
+            pm.bottom_up_, self._candidates(pm), tm.bottom_up_, self._candidates(tm),
+            out_p, out_t,
+        )
+        return WhereWhatPrediction(np.column_stack(np.divmod(out_p, self.n_positions)), out_t)
+
+    def evaluate(self, images, positions, types) -> dict:
+        """Recognition and position error (px) in the three attention modes (§5.8.4)."""
+        images = self._check_images(images)
+        positions = self._check_positions(positions, len(images))
+        types = self._check_types(types, len(images))
+        free = self.predict(images)
+        where_given = self.predict(images, positions=positions)
+        what_given = self.predict(images, types=types)
+
+        def error(pred):
+            return float(np.mean(np.linalg.norm(pred.positions - positions, axis=1)))
+
+        return {
+            "free": {"recognition": float(np.mean(free.types == types)), "position_error_px": error(free)},
+            "position_given": {"recognition": float(np.mean(where_given.types == types))},
+            "type_given": {"position_error_px": error(what_given)},
+        }
