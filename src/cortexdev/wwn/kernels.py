@@ -74,14 +74,6 @@ def v2_bottom_up(image, W, w_norm, size, depth, center, out):
 
 
 @njit(cache=True)
-def v2_bottom_up_batch(images, W, size, depth, center, out):
-    w_norm = np.empty(W.shape[0])
-    _norms(W, w_norm)
-    for s in range(images.shape[0]):
-        v2_bottom_up(images[s], W, w_norm, size, depth, center, out[s])
-
-
-@njit(cache=True)
 def _norms(W, out):
     for i in range(W.shape[0]):
         out[i] = np.sqrt(np.dot(W[i], W[i]))
@@ -285,18 +277,17 @@ def train_kernel(
 
 @njit(cache=True)
 def predict_kernel(
-    images, object_size, center, given_positions, given_types, separate, alpha_v2, alpha_pp, alpha_it, n_iterations,
-    W2, T2, depth, cand2, Wp, Tp, candp, Wi, Ti, candi, Wm, candm, Wt, candt, out_positions, out_types,
+    bottom_up, given_positions, given_types, separate, alpha_v2, alpha_pp, alpha_it, n_iterations,
+    W2, T2, cand2, Wp, Tp, candp, Wi, Ti, candi, Wm, candm, Wt, candt, out_positions, out_types,
 ):
-    """Test-time iterations (no pulvinar, no learning).
+    """Test-time iterations (no pulvinar, no learning) from the V2-L4 pre-responses ``bottom_up``.
 
     ``given_positions[s] >= 0`` imposes PM (position-based attention),
     ``given_types[s] >= 0`` imposes TM (object-based attention); -1 is free viewing.
     """
     n2, npp, nit = W2.shape[0], Wp.shape[0], Wi.shape[0]
-    n4, n23, npb, npt, nib, nitd = np.empty(n2), np.empty(n2), np.empty(npp), np.empty(npp), np.empty(nit), np.empty(nit)
+    n23, npb, npt, nib, nitd = np.empty(n2), np.empty(npp), np.empty(npp), np.empty(nit), np.empty(nit)
     nm, nt = np.empty(Wm.shape[0]), np.empty(Wt.shape[0])
-    _norms(W2, n4)
     _norms(T2, n23)
     _norms(Wp, npb)
     _norms(Tp, npt)
@@ -304,14 +295,14 @@ def predict_kernel(
     _norms(Ti, nitd)
     _norms(Wm, nm)
     _norms(Wt, nt)
-    b4, b23, post = np.empty(n2), np.empty(n2), np.empty(n2)
+    b23, post = np.empty(n2), np.empty(n2)
     y2, yp, yi = np.zeros(n2), np.zeros(npp), np.zeros(nit)
     bp, tp, postp = np.empty(npp), np.zeros(npp), np.empty(npp)
     bi, ti, posti = np.empty(nit), np.zeros(nit), np.empty(nit)
     pm, tm = np.empty(Wm.shape[0]), np.empty(Wt.shape[0])
     z2 = np.zeros(npp + nit)
-    for s in range(images.shape[0]):
-        v2_bottom_up(images[s], W2, n4, object_size, depth, center, b4)
+    for s in range(bottom_up.shape[0]):
+        b4 = bottom_up[s]
         z2[:] = 0.0
         tp[:] = 0.0
         ti[:] = 0.0

@@ -307,14 +307,43 @@ class WhereWhatNetwork(BaseEstimator):
         return self
 
     # ------------------------------------------------------------ prediction
-    def v2_bottom_up(self, images) -> np.ndarray:
-        """V2-L4 pre-responses (Eq. 5.2) of a batch of images, (N, n_v2)."""
+    def v2_bottom_up(self, images, chunk: int = 512) -> np.ndarray:
+        """V2-L4 pre-responses (Eq. 5.2) of a batch of images, (N, n_v2), as matrix products.
+
+        For a row r of positions, the windows of every column c lie in image
+        rows r .. r + s - 1, which are contiguous: with each neuron's weights
+        zero-padded to the full image width, all neurons of the row are one
+        matrix product ``image_rows @ W_row`` for the whole batch.
+        """
         if not hasattr(self, "v2_"):
             raise ValueError("this WhereWhatNetwork is not trained yet: call partial_fit first")
         images = self._check_images(images)
-        out = np.empty((len(images), self.v2_.n_neurons))
-        kernels.v2_bottom_up_batch(images, self.v2_.bottom_up_, self.object_size, self.v2_depth, bool(self.center_windows), out)
-        return out
+        n, side = len(images), self.input_size
+        s, n_pos, depth = self.object_size, self.n_positions, self.v2_depth
+        W = self.v2_.bottom_up_.reshape(n_pos, n_pos, depth, s, s)
+        W_pad = np.zeros((n_pos, s, side, n_pos, depth))
+        for c in range(n_pos):
+            W_pad[:, :, c : c + s, c, :] = W[:, c].transpose(0, 2, 3, 1)
+        W_pad = W_pad.reshape(n_pos, s * side, n_pos * depth)
+        w_norm = np.linalg.norm(W, axis=(3, 4)).reshape(n_pos, n_pos * depth)
+        w_sum = W.sum(axis=(3, 4)).reshape(n_pos, n_pos * depth)
+        flat = images.reshape(n, side * side)
+        # Window sums and sums of squares from integral images.
+        sums = []
+        for values in (images, images**2):
+            integral = np.pad(values.cumsum(1).cumsum(2), ((0, 0), (1, 0), (1, 0)))
+            sums.append(integral[:, s:, s:] - integral[:, :-s, s:] - integral[:, s:, :-s] + integral[:, :-s, :-s])
+        k = s * s
+        mean = sums[0] / k if self.center_windows else np.zeros_like(sums[0])
+        x_norm = np.sqrt(np.maximum(sums[1] - k * mean**2, 0.0))  # (n, n_pos, n_pos)
+        out = np.empty((n, n_pos, n_pos * depth))
+        for r in range(n_pos):
+            dots = flat[:, r * side : (r + s) * side] @ W_pad[r]  # (n, n_pos * depth)
+            m = np.repeat(mean[:, r], depth, axis=1)
+            denom = np.repeat(x_norm[:, r], depth, axis=1) * w_norm[r]
+            np.divide(dots - m * w_sum[r], denom, out=out[:, r], where=denom > 0)
+            out[:, r][denom <= 0] = 0.0
+        return out.reshape(n, -1)
 
     def _candidates(self, layer: InPlaceLayer) -> np.ndarray:
         fired = layer.ages_ > 1
@@ -353,9 +382,9 @@ class WhereWhatNetwork(BaseEstimator):
         out_t = np.empty(n, dtype=np.int64)
         v2, pp, it, pm, tm = self.v2_, self.pp_, self.it_, self.pm_, self.tm_
         kernels.predict_kernel(
-            images, self.object_size, bool(self.center_windows), given_p, given_t, self.competition == "separate",
+            self.v2_bottom_up(images), given_p, given_t, self.competition == "separate",
             float(self.alpha_v2), float(self.alpha_pp), float(self.alpha_it), int(self.n_iterations),
-            v2.bottom_up_, v2.top_down_, self.v2_depth, self._candidates(v2),
+            v2.bottom_up_, v2.top_down_, self._candidates(v2),
             pp.bottom_up_, pp.top_down_, self._candidates(pp),
             it.bottom_up_, it.top_down_, self._candidates(it),
             pm.bottom_up_, self._candidates(pm), tm.bottom_up_, self._candidates(tm),

@@ -1,0 +1,185 @@
+"""§5.8: the Where-What Network on objects in natural backgrounds, tested after every epoch.
+
+Training uses every (object, position) pair once per epoch on the training
+backgrounds; after each epoch the network is tested, learning frozen, on all
+pairs pasted on the held-out test backgrounds, in the three attention modes:
+free viewing (bottom-up), position given (PM imposed: what is there?) and
+type given (TM imposed: where is it?).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cortexdev import io
+from cortexdev.data import fashion_objects, natural_image_names, natural_images, paper_objects, where_what_stimuli
+from cortexdev.wwn import WhereWhatNetwork
+
+__all__ = ["Config", "Result", "run", "write", "load_objects", "DISSERTATION"]
+
+DISSERTATION = {"epochs": 30, "recognition": 0.95, "position_error_px": 1.1, "n_types": 5, "positions": 400}
+
+
+@dataclass
+class Config:
+    """Where-What experiment settings; defaults are the dissertation's."""
+
+    epochs: int = 30
+    """Training epochs; one epoch presents every (object, position) pair once."""
+    objects: str = "paper"
+    """"paper" (five objects cut from bundled photographs), "fashion-mnist"
+    (ten classes, a different instance at every presentation) or a folder of
+    images (one object per file, resized to object_size)."""
+    masks: bool = False
+    """Paste objects through their masks (the background shows around them); False pastes the square."""
+    n_test_instances: int = 1
+    """For fashion-mnist: test instances drawn per (class, position)."""
+    seed: int = 0
+    """Seeds the network and the stimuli."""
+    network: dict = field(default_factory=dict)
+    """Extra WhereWhatNetwork parameters (e.g. the literal variants)."""
+
+
+@dataclass
+class Result:
+    config: Config
+    network: WhereWhatNetwork
+    names: list
+    metrics: dict
+
+
+def load_objects(spec: str, size: int = 21, seed: int = 0):
+    """(objects, masks, names) for ``Config.objects``.
+
+    "paper": five objects from bundled photographs; "fashion-mnist": per
+    class a stack of 200 training instances (test instances come from the
+    test split, see :func:`run`); a folder: every image file in it, grey,
+    resized to ``size`` (masks: where the object differs from its border colour).
+    """
+    if spec == "paper":
+        return paper_objects(size, with_masks=True)
+    if spec == "fashion-mnist":
+        return fashion_objects(200, size=size, split="train", rng=seed)
+    folder = Path(spec)
+    if not folder.is_dir():
+        raise ValueError(f"objects must be 'paper', 'fashion-mnist' or a folder of images, got {spec!r}")
+    from skimage import io as skio
+    from skimage.color import rgb2gray, rgba2rgb
+    from skimage.transform import resize
+
+    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"))
+    if len(files) < 2:
+        raise ValueError(f"the folder {folder} must hold at least two images, found {len(files)}")
+    objects, masks = [], []
+    for f in files:
+        image = skio.imread(f)
+        if image.ndim == 3 and image.shape[2] == 4:
+            image = rgba2rgb(image)
+        if image.ndim == 3:
+            image = rgb2gray(image)
+        image = resize(np.asarray(image, dtype=np.float64), (size, size), anti_aliasing=True)
+        image = (image - image.min()) / max(image.max() - image.min(), 1e-12)
+        border = np.median(np.concatenate([image[0], image[-1], image[:, 0], image[:, -1]]))
+        objects.append(image)
+        masks.append(np.abs(image - border) > 0.05)
+    return np.array(objects), np.array(masks), [f.stem for f in files]
+
+
+def run(config: Config = Config(), progress: Callable[[int, dict], None] | None = None) -> Result:
+    """Train for ``config.epochs`` epochs, testing in the three modes after each."""
+    rng = np.random.default_rng(config.seed)
+    objects, masks, names = load_objects(config.objects, seed=config.seed)
+    use_masks = masks if config.masks else None
+    train_bg, test_bg = natural_images("train"), natural_images("test")
+    if config.objects == "fashion-mnist":
+        test_objects, test_masks, _ = fashion_objects(50, split="test", rng=config.seed)
+    else:
+        test_objects, test_masks = objects, masks
+    n_pos = 40 - 21 + 1
+    test = where_what_stimuli(
+        test_objects, test_bg, masks=test_masks if config.masks else None,
+        n=None if config.n_test_instances == 1 else config.n_test_instances * len(names) * n_pos**2, rng=rng,
+    )
+    net = WhereWhatNetwork(n_types=len(names), random_state=config.seed, **config.network)
+    epochs = []
+    for epoch in range(1, config.epochs + 1):
+        images, positions, types = where_what_stimuli(objects, train_bg, masks=use_masks, rng=rng)
+        start = time.perf_counter()
+        net.partial_fit(images, positions, types)
+        train_seconds = time.perf_counter() - start
+        start = time.perf_counter()
+        scores = net.evaluate(*test)
+        row = {"epoch": epoch, **scores, "train_seconds": train_seconds, "test_seconds": time.perf_counter() - start}
+        epochs.append(row)
+        if progress is not None:
+            progress(epoch, row)
+    metrics = {
+        "config": asdict(config),
+        "objects": names,
+        "backgrounds": {"train": natural_image_names("train"), "test": natural_image_names("test")},
+        "n_test": int(len(test[0])),
+        "epochs": epochs,
+        "train_iterations_per_second": float(
+            3 * len(images) * len(epochs) / sum(e["train_seconds"] for e in epochs)
+        ),
+        "dissertation": DISSERTATION,
+    }
+    return Result(config, net, names, metrics)
+
+
+def write(result: Result, out_dir) -> dict[str, Path]:
+    """Write metrics.json, the §5.8 figures, the network and report.md into ``out_dir``."""
+    from cortexdev.wwn.figures import write_figures
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"metrics": out / "metrics.json", "network": out / "network.safetensors", "report": out / "report.md"}
+    paths["metrics"].write_text(json.dumps(result.metrics, indent=2))
+    io.save(result.network, paths["network"])
+    paths.update(write_figures(result.network, result.metrics, out))
+    paths["report"].write_text(report(result.metrics))
+    return paths
+
+
+def report(m: dict, variants: dict | None = None) -> str:
+    last = m["epochs"][-1]
+    d = m["dissertation"]
+    by3 = m["epochs"][min(2, len(m["epochs"]) - 1)]
+    lines = [
+        "# Where-What Network (§5.8)",
+        "",
+        f"Objects: {', '.join(m['objects'])} ({m['config']['objects']}); "
+        f"masks: {m['config']['masks']}; training backgrounds: {', '.join(m['backgrounds']['train'])}; "
+        f"test backgrounds (never seen in training): {', '.join(m['backgrounds']['test'])}; "
+        f"{m['n_test']} test images per mode.",
+        "",
+        "| | dissertation (30 epochs) | this run, epoch %d | this run, epoch %d |" % (by3["epoch"], last["epoch"]),
+        "|---|---|---|---|",
+        f"| free viewing: recognition | {d['recognition']:.0%} | {by3['free']['recognition']:.1%} | {last['free']['recognition']:.1%} |",
+        f"| free viewing: position error | {d['position_error_px']} px | {by3['free']['position_error_px']:.2f} px | {last['free']['position_error_px']:.2f} px |",
+        f"| position given (PM imposed): recognition | — | {by3['position_given']['recognition']:.1%} | {last['position_given']['recognition']:.1%} |",
+        f"| type given (TM imposed): position error | — | {by3['type_given']['position_error_px']:.2f} px | {last['type_given']['position_error_px']:.2f} px |",
+        "",
+        f"Training: {m['train_iterations_per_second']:.0f} network iterations per second "
+        f"(3 per presentation); total {sum(e['train_seconds'] for e in m['epochs']):.1f} s training, "
+        f"{sum(e['test_seconds'] for e in m['epochs']):.1f} s testing.",
+        "",
+        "Figures: `v2_bottom_up_depth*.png` (Figs. 5.10-5.12), `v2_crs_depth*.png` (Figs. 5.13-5.15), "
+        "`pp_top_down.png`, `it_top_down.png` (Figs. 5.16-5.17), `class_maps.png` (Fig. 5.18), "
+        "`entropy_maps.png` (Fig. 5.19), `pp_crs.png`, `it_crs.png` (Figs. 5.20-5.21), `performance.png` (Fig. 5.22).",
+        "",
+        "Stand-in data: the dissertation's objects (penguin, horse, car, person, table) and its Helsinki "
+        "backgrounds are not bundled; the objects above are cut from photographs bundled with scikit-image, "
+        "and the backgrounds are other bundled photographs.",
+    ]
+    if variants:
+        lines += ["", "## Variants", "", "| variant | epochs | recognition | position error |", "|---|---|---|---|"]
+        for name, v in variants.items():
+            lines.append(f"| {name} | {v['epoch']} | {v['free']['recognition']:.1%} | {v['free']['position_error_px']:.2f} px |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,169 @@
+import json
+
+import numpy as np
+import pytest
+from numpy.lib.stride_tricks import sliding_window_view
+from typer.testing import CliRunner
+
+from cortexdev import io
+from cortexdev.cli import app
+from cortexdev.data import natural_images, paper_objects, where_what_stimuli
+from cortexdev.wwn import WhereWhatNetwork
+from cortexdev.wwn.figures import class_statistics
+
+
+@pytest.fixture(scope="module")
+def paper():
+    objects, masks, names = paper_objects(with_masks=True)
+    return objects, masks, names
+
+
+@pytest.fixture(scope="module")
+def trained(paper):
+    """Two epochs of the paper task (§5.8), tested on held-out backgrounds."""
+    objects, _, _ = paper
+    net = WhereWhatNetwork(n_types=5, random_state=0)
+    for epoch in range(2):
+        net.partial_fit(*where_what_stimuli(objects, natural_images("train"), rng=epoch))
+    test = where_what_stimuli(objects, natural_images("test"), rng=99)
+    return net, test
+
+
+# --------------------------------------------------------------- stimuli
+def test_stimuli_cover_every_pair_and_paste_the_object(paper):
+    objects, masks, _ = paper
+    X, P, T = where_what_stimuli(objects, natural_images("train"), rng=0)
+    assert X.shape == (2000, 40, 40) and P.shape == (2000, 2) and T.shape == (2000,)
+    pairs = {(t, r, c) for t, (r, c) in zip(T, P)}
+    assert len(pairs) == 2000  # every (type, position) once: one epoch
+    for i in range(0, 2000, 97):
+        r, c = P[i]
+        np.testing.assert_array_equal(X[i, r : r + 21, c : c + 21], objects[T[i]])
+    Xm, Pm, Tm = where_what_stimuli(objects, natural_images("train"), masks=masks, n=50, rng=1)
+    for i in range(50):
+        r, c = Pm[i]
+        window = Xm[i, r : r + 21, c : c + 21]
+        np.testing.assert_array_equal(window[masks[Tm[i]]], objects[Tm[i]][masks[Tm[i]]])
+        assert not np.array_equal(window[~masks[Tm[i]]], objects[Tm[i]][~masks[Tm[i]]])
+
+
+def test_stimuli_are_seeded_and_validated(paper):
+    objects = paper[0]
+    a = where_what_stimuli(objects, natural_images("train"), n=10, rng=3)
+    b = where_what_stimuli(objects, natural_images("train"), n=10, rng=3)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    with pytest.raises(ValueError, match="same size"):
+        where_what_stimuli([np.ones((21, 21)), np.ones((20, 20))], natural_images("train"))
+    with pytest.raises(ValueError, match="at least 40"):
+        where_what_stimuli(objects, [np.ones((30, 30))])
+
+
+# ------------------------------------------------------------ the network
+def test_v2_bottom_up_equals_a_naive_per_neuron_cosine(trained):
+    net, (X, _, _) = trained
+    b = net.v2_bottom_up(X[:3])
+    W = net.v2_.bottom_up_
+    for s in range(3):
+        win = sliding_window_view(X[s], (21, 21)).reshape(400, 441)
+        win = win - win.mean(axis=1, keepdims=True)
+        naive = [W[i] @ win[i // 3] / (np.linalg.norm(W[i]) * np.linalg.norm(win[i // 3])) for i in range(1200)]
+        np.testing.assert_allclose(b[s], naive, atol=1e-12)
+
+
+def test_learns_where_and_what_on_held_out_backgrounds(trained):
+    net, test = trained
+    scores = net.evaluate(*test)
+    # Two epochs on the paper task; chance is 20 % and ~10 px.
+    assert scores["free"]["recognition"] > 0.7
+    assert scores["free"]["position_error_px"] < 4.0
+    # Top-down attention helps: imposing the position helps recognition,
+    # imposing the type helps localisation.
+    assert scores["position_given"]["recognition"] >= scores["free"]["recognition"]
+    assert scores["type_given"]["position_error_px"] <= scores["free"]["position_error_px"]
+
+
+def test_motor_areas_are_class_pure(trained):
+    net, _ = trained
+    _, entropy_it = class_statistics(net.it_class_counts_)
+    _, entropy_pp = class_statistics(net.pp_class_counts_)
+    assert np.nanmedian(entropy_it) < 0.2
+    assert np.nanmedian(entropy_pp) < 0.3
+    label, _ = class_statistics(np.array([[3, 0], [0, 0], [1, 1]]))
+    np.testing.assert_array_equal(label, [0, -1, 0])
+
+
+def test_same_seed_same_network_and_fit_resets(paper):
+    objects = paper[0]
+    X, P, T = where_what_stimuli(objects, natural_images("train"), n=300, rng=5)
+    a = WhereWhatNetwork(random_state=1).partial_fit(X, P, T)
+    b = WhereWhatNetwork(random_state=1).partial_fit(X, P, T)
+    assert a.v2_.bottom_up_.tobytes() == b.v2_.bottom_up_.tobytes()
+    assert a.pp_.top_down_.tobytes() == b.pp_.top_down_.tobytes()
+    c = WhereWhatNetwork(random_state=1).partial_fit(X[::-1], P[::-1], T[::-1])
+    c.fit(X, P, T)
+    assert c.v2_.bottom_up_.tobytes() == a.v2_.bottom_up_.tobytes()
+    assert c.n_samples_seen_ == 300
+
+
+def test_save_load_gives_identical_predictions(trained, tmp_path):
+    net, (X, P, T) = trained
+    io.save(net, tmp_path / "wwn.safetensors")
+    loaded = io.load(tmp_path / "wwn.safetensors")
+    for kwargs in ({}, {"positions": P[:200]}, {"types": T[:200]}):
+        a, b = net.predict(X[:200], **kwargs), loaded.predict(X[:200], **kwargs)
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(a.types, b.types)
+
+
+def test_bad_input_raises_and_leaves_the_network_unchanged(trained):
+    net, (X, P, T) = trained
+    before = [layer.bottom_up_.copy() for layer in (net.v2_, net.pp_, net.it_)]
+    seen = net.n_samples_seen_
+    bad_nan = X[:2].copy()
+    bad_nan[0, 0, 0] = np.nan
+    cases = [
+        ((X[:2, :39], P[:2], T[:2]), "shape"),
+        ((bad_nan, P[:2], T[:2]), "NaN"),
+        ((X[:2], np.array([[0, 20], [1, 1]]), T[:2]), "grid"),
+        ((X[:2], P[:2], np.array([0, 5])), "types must be in 0..4"),
+        ((X[:2], P[:2].astype(float), T[:2]), "integers"),
+    ]
+    for args, message in cases:
+        with pytest.raises(ValueError, match=message):
+            net.partial_fit(*args)
+    with pytest.raises(ValueError, match="types must be in"):
+        net.predict(X[:2], types=7)
+    with pytest.raises(ValueError, match="not trained"):
+        WhereWhatNetwork().predict(X[:1])
+    with pytest.raises(ValueError, match="pulvinar_winner"):
+        WhereWhatNetwork(pulvinar_winner="centre").partial_fit(X[:1], P[:1], T[:1])
+    for layer, w in zip((net.v2_, net.pp_, net.it_), before):
+        np.testing.assert_array_equal(layer.bottom_up_, w)
+    assert net.n_samples_seen_ == seen
+
+
+def test_other_sizes_work(paper):
+    """Sizes are parameters: a 30x30 input with 11x11 objects and 2 depths."""
+    from skimage.transform import resize
+
+    small = resize(paper[0], (5, 11, 11), anti_aliasing=True)
+    net = WhereWhatNetwork(n_types=5, input_size=30, object_size=11, v2_depth=2, pp_grid=(10, 10), it_grid=(5, 5), random_state=0)
+    for epoch in range(3):
+        X, P, T = where_what_stimuli(small, natural_images("train"), input_size=30, rng=epoch)
+        net.partial_fit(X, P, T)
+    pred = net.predict(X[:300])
+    assert pred.positions.max() < 20 and pred.types.max() < 5
+    assert np.mean(pred.types == T[:300]) > 0.4  # chance: 0.2
+
+
+def test_wwn_command_writes_metrics_and_figures(tmp_path):
+    result = CliRunner().invoke(app, ["wwn", "--epochs", "1", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    epoch = metrics["epochs"][0]
+    assert epoch["epoch"] == 1
+    assert set(epoch) >= {"free", "position_given", "type_given", "train_seconds"}
+    assert 0 <= epoch["free"]["recognition"] <= 1
+    for name in ("performance.png", "class_maps.png", "v2_bottom_up_depth1.png", "it_crs.png", "report.md"):
+        assert (tmp_path / name).stat().st_size > 500
