@@ -76,15 +76,60 @@ def filters(
     _run_filters(config, out, "V1 filters")
 
 
+def _run_wwn(config, out: Path, title: str) -> None:
+    from cortexdev.experiments import wwn as experiment
+
+    with _progress() as progress:
+        task = progress.add_task("Where-What Network epochs", total=config.epochs)
+
+        def step(epoch, row):
+            free = row["free"]
+            progress.update(
+                task, completed=epoch,
+                description=f"epoch {epoch}: {free['recognition']:.1%} recognised, {free['position_error_px']:.2f} px",
+            )
+
+        result = experiment.run(config, progress=step)
+    paths = experiment.write(result, out)
+    m, d = result.metrics, result.metrics["dissertation"]
+    last = m["epochs"][-1]
+    table = Table(title=title)
+    table.add_column(f"Where-What Network (§5.8), {', '.join(m['objects'])}")
+    table.add_column(f"dissertation ({d['epochs']} epochs)", justify="right")
+    table.add_column(f"this run ({last['epoch']} epochs)", justify="right")
+    table.add_row("free viewing: recognition", f"{d['recognition']:.0%}", f"{last['free']['recognition']:.1%}")
+    table.add_row("free viewing: position error", f"{d['position_error_px']} px", f"{last['free']['position_error_px']:.2f} px")
+    table.add_row("position given: recognition", "—", f"{last['position_given']['recognition']:.1%}")
+    table.add_row("type given: position error", "—", f"{last['type_given']['position_error_px']:.2f} px")
+    table.add_row("training speed", "—", f"{m['train_iterations_per_second']:.0f} iterations/s")
+    console.print(table)
+    console.print(f"wrote {len(paths)} files to {out} (metrics.json, report.md, figures, network.safetensors)")
+
+
+@app.command()
+def wwn(
+    out: Path = typer.Option(Path("runs/wwn"), help="Output directory."),
+    epochs: int = typer.Option(30, min=1, help="Training epochs (each: every object at every position once)."),
+    objects: str = typer.Option("paper", help="'paper', 'fashion-mnist' or a folder of object images."),
+    masks: bool = typer.Option(False, help="Paste objects through their masks (background shows around them)."),
+    seed: int = typer.Option(0, help="Random seed."),
+) -> None:
+    """Where-What Network: attention and recognition in natural backgrounds (§5.8)."""
+    from cortexdev.experiments.wwn import Config
+
+    _run_wwn(Config(epochs=epochs, objects=objects, masks=masks, seed=seed), out, "Where-What Network")
+
+
 @app.command()
 def demo(
     out: Path = typer.Option(Path("runs/demo"), help="Output directory."),
+    epochs: int = typer.Option(10, min=1, help="Training epochs."),
     seed: int = typer.Option(0, help="Random seed."),
 ) -> None:
-    """The main job on bundled data, in about a minute: V1 filter development at the dissertation's size."""
-    from cortexdev.experiments.filters import Config
+    """The main job on bundled data, in about a minute: the Where-What Network on the paper task (§5.8)."""
+    from cortexdev.experiments.wwn import Config
 
-    _run_filters(Config(seed=seed), out, "cortexdev demo")
+    _run_wwn(Config(epochs=epochs, seed=seed), out, "cortexdev demo")
 
 
 def main() -> None:  # pragma: no cover - console entry point

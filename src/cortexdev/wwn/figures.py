@@ -60,8 +60,7 @@ def write_figures(net, metrics: dict, out: Path) -> dict[str, Path]:
         (("PP", net.pp_class_counts_, net.pp_grid, n_pos * n_pos), ("IT", net.it_class_counts_, net.it_grid, net.n_types))
     ):
         label, entropy = class_statistics(counts)
-        cmap = plt.get_cmap("hsv" if n_classes > 20 else "tab10", n_classes).copy()
-        cmap.set_under("black")
+        cmap = plt.get_cmap("hsv" if n_classes > 20 else "tab10", n_classes).with_extremes(under="black")
         im = axes_c[k].imshow(label.reshape(grid), cmap=cmap, vmin=0, vmax=n_classes - 1, interpolation="nearest")
         axes_c[k].set_title(f"{name} class map ({'positions' if name == 'PP' else 'types'}; black: never fired)")
         fig_c.colorbar(im, ax=axes_c[k], fraction=0.046)
