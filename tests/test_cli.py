@@ -35,8 +35,18 @@ def test_bad_option_is_rejected():
 
 
 @pytest.mark.slow
-def test_demo_at_full_size(tmp_path):
+def test_demo_runs_the_where_what_network(tmp_path):
     result = runner.invoke(app, ["demo", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert len(metrics["epochs"]) == 10
+    assert metrics["epochs"][-1]["free"]["recognition"] > 0.8
+    assert "dissertation" in result.output
+
+
+@pytest.mark.slow
+def test_filters_at_the_dissertation_size(tmp_path):
+    result = runner.invoke(app, ["filters", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["n_kept"] == 431
