@@ -208,10 +208,9 @@ class InPlaceLayer(BaseEstimator):
             )
         if len(X) == 0:
             raise ValueError("bottom-up input is an empty batch (0 samples)")
-        if not np.all(np.isfinite(X)):
+        finite, zero = _scan_rows(X.reshape(len(X), -1))
+        if not finite:
             raise ValueError("bottom-up input contains NaN or infinity")
-        flat = X.reshape(len(X), -1)
-        zero = ~np.any(flat != 0, axis=1)
         if np.any(zero):
             raise ValueError(
                 f"bottom-up input sample(s) {np.flatnonzero(zero)[:5].tolist()} are all zero: "
@@ -259,7 +258,11 @@ class InPlaceLayer(BaseEstimator):
     def _bottom_up_cosine(X: np.ndarray, W_unit: np.ndarray) -> np.ndarray:
         if X.ndim == 2:
             return _cosine_rows(X) @ W_unit.T
-        return np.einsum("snd,nd->sn", _cosine_rows(X), W_unit)
+        # Local inputs: divide the dots by the window norms rather than
+        # normalising a copy of the whole (samples, neurons, inputs) array.
+        norms = np.sqrt(np.einsum("snd,snd->sn", X, X))
+        dots = np.einsum("snd,nd->sn", X, W_unit)
+        return np.divide(dots, norms, out=np.zeros_like(dots), where=norms > 0)
 
     def top_down_response(self, Z) -> np.ndarray:
         """Cosine of each neuron's top-down weights with the top-down input (Eq. 5.3).
@@ -423,6 +426,19 @@ class InPlaceLayer(BaseEstimator):
 # weights the previous sample left, so the loop over samples cannot be
 # batched, and in NumPy its per-sample overhead dominates. Neuron grids are
 # C-ordered: neuron (r, c, d) is index (r * cols + c) * depth + d.
+
+
+@njit(cache=True)
+def _scan_rows(X):
+    """(all finite, which rows are all zero) in one pass, without input-sized temporaries."""
+    zero = np.ones(X.shape[0], dtype=np.bool_)
+    for t in range(X.shape[0]):
+        for v in X[t]:
+            if not np.isfinite(v):
+                return False, zero
+            if v != 0.0:
+                zero[t] = False
+    return True, zero
 
 
 @njit(cache=True)
