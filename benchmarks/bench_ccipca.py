@@ -8,6 +8,8 @@ sample, the ratio to ``CCIPCA.fit``, and the accuracy of each method against
 ``numpy.linalg.eigh`` of the stream's sample covariance: the mean |cosine|
 of component i with eigenvector i, and the largest principal angle between
 the two k-dimensional subspaces (``scipy.linalg.subspace_angles``).
+IncrementalPCA runs with batches of 2k (the per-sample regime) and of 500,
+and once more with 3k components of which the first k are scored.
 
 Data: a known spectrum (random orthogonal basis, eigenvalues 40 * 0.7**i, a
 mean offset) at d = 256 and d = 64, and 16x16 natural-image patches
@@ -58,7 +60,7 @@ class Config:
     patch_size: int = 16
     """Side of the natural-image patches (d = patch_size**2)."""
     repeats: int = 5
-    """Timed runs per method; the median is reported. One untimed run comes first."""
+    """Timed rounds (every method once each); the median is reported. One untimed round comes first."""
     seed: int = 0
     """Seed of the synthetic data and of the patch positions."""
 
@@ -100,32 +102,57 @@ def stream(model, X: np.ndarray, chunk: int):
     return model
 
 
-def methods(k: int, large_batch: int):
-    """(label, learn(X) -> fitted model) of every method; the first is the reference time."""
+def methods(X: np.ndarray, k: int, large_batch: int) -> dict:
+    """label -> (new estimator, learn(estimator) from X) of every method; the first is the reference time.
+
+    Every method is scored on its first k components.
+    """
     small = 2 * k
-    return [
-        ("CCIPCA fit(X)", lambda X: CCIPCA(n_components=k).fit(X)),
-        (f"CCIPCA partial_fit, chunks of {small}", lambda X: stream(CCIPCA(n_components=k), X, small)),
-        (f"IncrementalPCA batch_size={small}", lambda X: stream(IncrementalPCA(k, batch_size=small), X, small)),
-        (
-            f"IncrementalPCA batch_size={large_batch}",
-            lambda X: stream(IncrementalPCA(k, batch_size=large_batch), X, large_batch),
+    return {
+        "CCIPCA fit(X)": (lambda: CCIPCA(n_components=k), lambda model: model.fit(X)),
+        f"CCIPCA partial_fit, chunks of {small}": (
+            lambda: CCIPCA(n_components=k),
+            lambda model: stream(model, X, small),
         ),
-    ]
+        f"IncrementalPCA batch_size={small}": (
+            lambda: IncrementalPCA(k, batch_size=small),
+            lambda model: stream(model, X, small),
+        ),
+        f"IncrementalPCA batch_size={large_batch}": (
+            lambda: IncrementalPCA(k, batch_size=large_batch),
+            lambda model: stream(model, X, large_batch),
+        ),
+        # IncrementalPCA truncates to n_components after every batch; spare
+        # components keep what the truncation would drop when lambda_k ~ lambda_k+1.
+        f"IncrementalPCA batch_size={large_batch} n_components={3 * k}": (
+            lambda: IncrementalPCA(3 * k, batch_size=large_batch),
+            lambda model: stream(model, X, large_batch),
+        ),
+    }
 
 
-def median_seconds(learn, X: np.ndarray, repeats: int):
-    """Median wall time of ``repeats`` fresh runs over X, after one untimed run (numba compile, caches)."""
-    model = learn(X)
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        model = learn(X)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), model
+def interleaved_medians(jobs: dict, repeats: int) -> tuple[dict, dict]:
+    """Median seconds of ``work(prepare())`` for each ``name: (prepare, work)``, timing only ``work``.
+
+    Each round runs every job once, in turn, so a slow spell of a shared
+    machine hits all of them alike and their ratios stay comparable. One
+    untimed round comes first (numba compilation, caches). Returns the
+    medians and the last result of each job.
+    """
+    times = {name: [] for name in jobs}
+    results = {}
+    for round_ in range(repeats + 1):
+        for name, (prepare, work) in jobs.items():
+            state = prepare()
+            start = time.perf_counter()
+            results[name] = work(state)
+            if round_:
+                times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(values) for name, values in times.items()}, results
 
 
 def machine() -> dict:
+    """CPU model, usable cores and library versions, as the report prints them."""
     cpu = "unknown"
     with open("/proc/cpuinfo") as cpuinfo:
         for line in cpuinfo:
@@ -144,6 +171,7 @@ def machine() -> dict:
 
 
 def blas_summary() -> list[str]:
+    """One line per thread pool threadpoolctl sees (BLAS and OpenMP), with its thread count."""
     return [
         f"{pool['internal_api']} {pool.get('version')} ({pool.get('threading_layer', '?')} threading, "
         f"{pool.get('architecture', '?')}), num_threads={pool['num_threads']}: {pool['filepath']}"
@@ -151,10 +179,22 @@ def blas_summary() -> list[str]:
     ]
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def print_table(header, rows):
-    widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows)]
-    for i, line in enumerate([header, *rows]):
-        print("  ".join(str(cell).rjust(w) if j else str(cell).ljust(w) for j, (cell, w) in enumerate(zip(line, widths))))
+    """A plain-text table: numeric columns right-aligned, text columns left-aligned."""
+    lines = [[str(cell) for cell in line] for line in [header, *rows]]
+    columns = list(zip(*lines))
+    widths = [max(len(cell) for cell in column) for column in columns]
+    numeric = [all(_is_number(cell) for cell in column[1:]) for column in columns]
+    for i, line in enumerate(lines):
+        print("  ".join(cell.rjust(w) if right else cell.ljust(w) for cell, w, right in zip(line, widths, numeric)))
         if i == 0:
             print("  ".join("-" * w for w in widths))
 
@@ -169,15 +209,15 @@ def run(config: Config) -> list[dict]:
     for name, X in datasets:
         for k in config.ks:
             reference, gap = top_eigenvectors(X, k)
-            base = None
-            for label, learn in methods(k, config.large_batch):
-                seconds, model = median_seconds(learn, X, config.repeats)
-                base = seconds if base is None else base
-                mean_cos, max_angle = accuracy(model.components_, reference)
+            jobs = methods(X, k, config.large_batch)
+            seconds, models = interleaved_medians(jobs, config.repeats)
+            base = seconds[next(iter(jobs))]
+            for label in jobs:
+                mean_cos, max_angle = accuracy(models[label].components_[:k], reference)
                 results.append(
                     {
                         "data": name, "d": X.shape[1], "k": k, "eigengap": gap, "method": label,
-                        "us_per_sample": seconds / len(X) * 1e6, "ratio_to_ccipca_fit": seconds / base,
+                        "us_per_sample": seconds[label] / len(X) * 1e6, "ratio_to_ccipca_fit": seconds[label] / base,
                         "mean_abs_cos": mean_cos, "max_angle_deg": max_angle,
                     }
                 )
@@ -187,12 +227,13 @@ def run(config: Config) -> list[dict]:
 def report(results: list[dict]) -> None:
     header = ["data", "k", "l_k/l_k+1", "method", "us/sample", "t / t(CCIPCA fit)", "mean|cos|", "max angle (deg)"]
     rows = [
-        [r["data"], r["k"], f"{r['eigengap']:.3f}", r["method"], f"{r['us_per_sample']:.2f}", f"{r['ratio_to_ccipca_fit']:.2f}",
-         f"{r['mean_abs_cos']:.4f}", f"{r['max_angle_deg']:.2f}"]
+        [r["data"], r["k"], f"{r['eigengap']:.3f}", r["method"], f"{r['us_per_sample']:.2f}",
+         f"{r['ratio_to_ccipca_fit']:.2f}", f"{r['mean_abs_cos']:.4f}", f"{r['max_angle_deg']:.2f}"]
         for r in results
     ]
     print_table(header, rows)
-    print("\nRatio IncrementalPCA time / CCIPCA fit time (> 1: CCIPCA is faster):")
+    print("\nEvery method is scored on its first k components (n_components=3k: the spare ones are dropped).")
+    print("Ratio IncrementalPCA time / CCIPCA fit time (> 1: CCIPCA is faster):")
     for r in results:
         if r["method"].startswith("IncrementalPCA"):
             print(f"  {r['data']}, k={r['k']}, {r['method']}: {r['ratio_to_ccipca_fit']:.2f}")

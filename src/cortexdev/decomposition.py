@@ -71,30 +71,37 @@ def oja_update(w, x, rate):
 
 @njit(cache=True)
 def _ccipca_kernel(X, V, mean, n_seen, phi, phi_base):
-    """Sequential CCIPCA over the rows of X (in place on V and mean).
+    """Sequential CCIPCA over the rows of X (in place on V and mean), with no temporaries.
 
     ``phi[a - phi_base]`` is Phi(a). Component i at the n-th sample has age n - i.
     """
-    n_components = V.shape[0]
+    n_components, d = V.shape
+    u = np.empty(d)
     for t in range(X.shape[0]):
         n = n_seen + t + 1
-        mean += (X[t] - mean) / n
-        u = X[t] - mean
+        for j in range(d):
+            mean[j] += (X[t, j] - mean[j]) / n
+            u[j] = X[t, j] - mean[j]
         for i in range(n_components):
             age = n - i
             if age < 1:
                 break
-            norm = np.sqrt(np.dot(V[i], V[i]))
+            v = V[i]
+            norm = np.sqrt(np.dot(v, v))
             if age == 1 or norm == 0.0:
                 # A component starts as the first residual it sees (v_i(i) = u_i(i)).
-                V[i] = u
+                v[:] = u
                 break
             rate = phi[age - phi_base]
-            y = np.dot(u, V[i]) / norm  # Eq. 3.14 / 3.19
-            V[i] = (1.0 - rate) * V[i] + rate * y * u  # Eq. 3.16
-            norm = np.sqrt(np.dot(V[i], V[i]))
-            if norm > 0.0:
-                u = u - (np.dot(u, V[i]) / norm) * (V[i] / norm)  # Eq. 3.20 residual
+            gain = rate * np.dot(u, v) / norm  # Phi * y, y of Eq. 3.14 / 3.19
+            sq = 0.0
+            for j in range(d):
+                v[j] = (1.0 - rate) * v[j] + gain * u[j]  # Eq. 3.16
+                sq += v[j] * v[j]
+            if sq > 0.0:
+                proj = np.dot(u, v) / sq
+                for j in range(d):
+                    u[j] -= proj * v[j]  # Eq. 3.20 residual
     return V, mean
 
 

@@ -494,13 +494,6 @@ def _learn_kernel(X, rows, Z, has_z, W, T, ages, Y, firing, schedule):
 
 
 @njit(cache=True)
-def _cosine(a, na, b, nb):
-    if na == 0.0 or nb == 0.0:
-        return 0.0
-    return np.dot(a, b) / (na * nb)
-
-
-@njit(cache=True)
 def _row_norms(W, out):
     for i in range(W.shape[0]):
         out[i] = np.sqrt(np.dot(W[i], W[i]))
@@ -517,6 +510,7 @@ def _online_kernel(X, rows, Z, has_z, W, T, ages, alpha, k, offsets, grid, candi
     t_norm = np.empty(n)
     x_norm = np.empty(X.shape[1])
     dots = np.empty(n)
+    top_dots = np.empty(n)
     _row_norms(W, w_norm)
     _row_norms(T, t_norm)
     for t in range(X.shape[0]):
@@ -525,6 +519,8 @@ def _online_kernel(X, rows, Z, has_z, W, T, ages, alpha, k, offsets, grid, candi
         z_norm = np.sqrt(np.dot(Z[t], Z[t])) if has_z else 0.0
         if shared:
             dots[:] = W @ x[0]  # one matrix-vector product (BLAS) for a shared input
+        if has_z:
+            top_dots[:] = T @ Z[t]
         for i in range(n):
             nx = x_norm[rows[i]]
             if w_norm[i] == 0.0 or nx == 0.0:
@@ -533,8 +529,8 @@ def _online_kernel(X, rows, Z, has_z, W, T, ages, alpha, k, offsets, grid, candi
                 pre[i] = (1.0 - alpha) * dots[i] / (w_norm[i] * nx)
             else:
                 pre[i] = (1.0 - alpha) * np.dot(W[i], x[rows[i]]) / (w_norm[i] * nx)
-            if has_z:
-                pre[i] += alpha * _cosine(T[i], t_norm[i], Z[t], z_norm)
+            if has_z and t_norm[i] > 0.0 and z_norm > 0.0:
+                pre[i] += alpha * top_dots[i] / (t_norm[i] * z_norm)
         firing[:] = False
         _compete_row(pre, k, offsets, grid, candidates[t], firing)
         for i in range(n):
