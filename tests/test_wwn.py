@@ -167,3 +167,23 @@ def test_wwn_command_writes_metrics_and_figures(tmp_path):
     assert 0 <= epoch["free"]["recognition"] <= 1
     for name in ("performance.png", "class_maps.png", "v2_bottom_up_depth1.png", "it_crs.png", "report.md"):
         assert (tmp_path / name).stat().st_size > 500
+
+
+def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
+    from skimage.io import imsave
+
+    from cortexdev.experiments.wwn import LITERAL_VARIANTS, load_objects
+
+    for name, obj in zip(paper[2], paper[0]):
+        imsave(tmp_path / f"{name}.png", (obj * 255).astype(np.uint8), check_contrast=False)
+    objects, masks, names = load_objects(str(tmp_path))
+    assert objects.shape == (5, 21, 21) and masks.dtype == bool
+    assert sorted(names) == sorted(paper[2])
+    # Loaded images are rescaled to [0, 1]: the same picture up to contrast.
+    assert np.corrcoef(objects[names.index("cup")].ravel(), paper[0][2].ravel())[0, 1] > 0.99
+    with pytest.raises(ValueError, match="folder"):
+        load_objects(str(tmp_path / "missing"))
+    literal = LITERAL_VARIANTS["all literal"]
+    assert set(literal) == {"neighbourhood_layers", "exclude_unfired", "center_windows", "pulvinar_winner", "competition"}
+    X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)
+    WhereWhatNetwork(**literal).partial_fit(X, P, T).predict(X)

@@ -76,7 +76,7 @@ def filters(
     _run_filters(config, out, "V1 filters")
 
 
-def _run_wwn(config, out: Path, title: str) -> None:
+def _run_wwn(config, out: Path, title: str, variant_epochs: int = 0) -> None:
     from cortexdev.experiments import wwn as experiment
 
     with _progress() as progress:
@@ -90,7 +90,11 @@ def _run_wwn(config, out: Path, title: str) -> None:
             )
 
         result = experiment.run(config, progress=step)
-    paths = experiment.write(result, out)
+        variants = None
+        if variant_epochs:
+            progress.add_task("literal variants", total=None)
+            variants = experiment.run_variants(config, variant_epochs)
+    paths = experiment.write(result, out, variants)
     m, d = result.metrics, result.metrics["dissertation"]
     last = m["epochs"][-1]
     table = Table(title=title)
@@ -102,6 +106,9 @@ def _run_wwn(config, out: Path, title: str) -> None:
     table.add_row("position given: recognition", "—", f"{last['position_given']['recognition']:.1%}")
     table.add_row("type given: position error", "—", f"{last['type_given']['position_error_px']:.2f} px")
     table.add_row("training speed", "—", f"{m['train_iterations_per_second']:.0f} iterations/s")
+    if variants:
+        for name, v in variants.items():
+            table.add_row(f"variant: {name} ({v['epoch']} ep.)", "—", f"{v['free']['recognition']:.1%}, {v['free']['position_error_px']:.2f} px")
     console.print(table)
     console.print(f"wrote {len(paths)} files to {out} (metrics.json, report.md, figures, network.safetensors)")
 
@@ -112,12 +119,13 @@ def wwn(
     epochs: int = typer.Option(30, min=1, help="Training epochs (each: every object at every position once)."),
     objects: str = typer.Option("paper", help="'paper', 'fashion-mnist' or a folder of object images."),
     masks: bool = typer.Option(False, help="Paste objects through their masks (background shows around them)."),
+    variants: int = typer.Option(0, min=0, help="Also run each literal-reading variant for this many epochs (0: none)."),
     seed: int = typer.Option(0, help="Random seed."),
 ) -> None:
     """Where-What Network: attention and recognition in natural backgrounds (§5.8)."""
     from cortexdev.experiments.wwn import Config
 
-    _run_wwn(Config(epochs=epochs, objects=objects, masks=masks, seed=seed), out, "Where-What Network")
+    _run_wwn(Config(epochs=epochs, objects=objects, masks=masks, seed=seed), out, "Where-What Network", variants)
 
 
 @app.command()
@@ -130,6 +138,109 @@ def demo(
     from cortexdev.experiments.wwn import Config
 
     _run_wwn(Config(epochs=epochs, seed=seed), out, "cortexdev demo")
+
+
+@app.command()
+def pathway(
+    out: Path = typer.Option(Path("runs/pathway"), help="Output directory."),
+    n_filter_samples: int = typer.Option(1_500_000, min=1, help="Whitened patches for V1 filter development."),
+    n_filter_neurons: int = typer.Option(512, min=1, help="V1 filters developed."),
+    n_filters: int = typer.Option(431, min=1, help="Oldest mature V1 filters kept."),
+    environments: int = typer.Option(10, min=1, max=11, help="Environments (background photographs)."),
+    sequences: int = typer.Option(11, min=1, help="Object sequences per environment."),
+    continual_sequences: int = typer.Option(6, min=1, help="Sequences per environment of the three-class continual set."),
+    grid: int = typer.Option(15, min=1, help="Side of the layer-2 grid (15: 225 neurons)."),
+    folds: int = typer.Option(10, min=2, help="Folds of the cross-validation and the true-disjoint test."),
+    seed: int = typer.Option(0, help="Random seed."),
+) -> None:
+    """The in-place sensorimotor pathway (chapter 4): Table 4.3, Figs. 4.7, 4.10, 4.11, ablations, continual learning."""
+    from dataclasses import replace
+
+    from cortexdev.experiments import pathway as experiment
+
+    base = experiment.Config()
+    config = experiment.Config(
+        scene=replace(base.scene, n_environments=environments, sequences_per_environment=sequences, seed=seed),
+        n_filter_samples=n_filter_samples,
+        n_filter_neurons=n_filter_neurons,
+        n_filters=n_filters,
+        grid=(grid, grid),
+        n_folds=folds,
+        continual_sequences_per_environment=continual_sequences,
+        seed=seed,
+    )
+    steps = 14
+    with _progress() as progress:
+        task = progress.add_task("sensorimotor pathway", total=steps)
+        result = experiment.run(config, progress=lambda step: progress.update(task, advance=1, description=step))
+    paths = experiment.write(result, out)
+    m = result.metrics
+    table = Table(title="In-place sensorimotor pathway, true-disjoint folds (Table 4.3)")
+    for column in ("method", "dissertation (%)", "this run (%)", "train ms", "test ms", "storage"):
+        table.add_column(column, justify="left" if column == "method" else "right")
+    for name, row in m["table_4_3"].items():
+        reference = m["dissertation"]["table_4_3"][name]
+        ref = f"{100 * reference['accuracy_mean']:.1f} ± {100 * reference['accuracy_std']:.1f}"
+        if row.get("status") != "ok":
+            table.add_row(name, ref, row["status"][:60], "", "", "")
+            continue
+        table.add_row(
+            name, ref, f"{100 * row['accuracy_mean']:.1f} ± {100 * row['accuracy_std']:.1f}",
+            f"{row['train_ms']:.3f}", f"{row['test_ms']:.3f}", f"{row['storage']:.0f}",
+        )  # fmt: skip
+    console.print(table)
+    console.print(
+        f"top-down on/off {100 * m['top_down']['on']:.1f} / {100 * m['top_down']['off']:.1f} %, "
+        f"sparse coding on/off {100 * m['sparse_coding']['on']:.1f} / {100 * m['sparse_coding']['off']:.1f} %"
+    )
+    console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
+
+
+@app.command()
+def trees(
+    out: Path = typer.Option(Path("runs/trees"), help="Output directory."),
+    n_timing: int = typer.Option(3000, min=10, help="LBIHDR updates timed (Fig. 2.8 analogue)."),
+    timing_repeats: int = typer.Option(2, min=1, help="Identical timed runs; the per-update minimum is kept."),
+    max_prototypes: int = typer.Option(100_000, min=10, help="Largest tree of the retrieval study (sizes 1k, 3k, 10k, ... up to it)."),
+    n_queries: int = typer.Option(200, min=1, help="Single-sample queries timed per size."),
+    n_test: int = typer.Option(500, min=1, help="Held-out windows for retrieval accuracy."),
+    two_class_dim: int = typer.Option(1000, min=2, help="Dimension of the two-class case."),
+    n_train: int = typer.Option(3000, min=10, help="Training samples of the two-class case and the regression stream."),
+    seed: int = typer.Option(0, help="Random seed."),
+) -> None:
+    """IHDR and LBIHDR trees (§2.4): update times, retrieval vs brute-force K-NN, accuracy beside peers."""
+    from cortexdev.experiments import trees as experiment
+
+    sizes = tuple(s for s in (1000, 3000, 10_000, 30_000, 100_000) if s < max_prototypes) + (max_prototypes,)
+    config = experiment.Config(n_timing=n_timing, timing_repeats=timing_repeats, sizes=sizes, n_queries=n_queries,
+                               n_test=n_test, two_class_dim=two_class_dim, two_class_train=n_train,
+                               n_eval=max(100, n_train // 3), seed=seed)
+    with _progress() as progress:
+        tasks: dict[str, int] = {}
+
+        def report_progress(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = progress.add_task(stage, total=total)
+            progress.update(tasks[stage], completed=done)
+
+        result = experiment.run(config, progress=report_progress)
+    paths = experiment.write(result, out)
+    m = result.metrics
+    u, d = m["update_times"], m["dissertation"]
+    table = Table(title="IHDR / LBIHDR trees")
+    table.add_column("measure")
+    table.add_column("dissertation", justify="right")
+    table.add_column("this run", justify="right")
+    table.add_row("update rate (median)", "3-4 Hz", f"{u['update_rate_hz']:.0f} Hz")
+    table.add_row("slowest / median update", "peaks", f"{u['max_over_median']:.1f}x")
+    for row in m["retrieval"]:
+        table.add_row(f"query, {row['n_prototypes']:,} prototypes", f"{d['query_ms']['LBIHDR']} ms",
+                      f"{row['lbihdr_query_ms']:.3f} ms ({row['speedup']:.0f}x brute K-NN)")
+    for task, entry in m["accuracy"].items():
+        scores = ", ".join(f"{name} {row['score']:.3f}" for name, row in entry["methods"].items())
+        table.add_row(f"{task} {entry['metric']}", "—", scores)
+    console.print(table)
+    console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
 
 
 def main() -> None:  # pragma: no cover - console entry point

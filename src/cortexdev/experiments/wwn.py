@@ -21,7 +21,18 @@ from cortexdev import io
 from cortexdev.data import fashion_objects, natural_image_names, natural_images, paper_objects, where_what_stimuli
 from cortexdev.wwn import WhereWhatNetwork
 
-__all__ = ["Config", "Result", "run", "write", "load_objects", "DISSERTATION"]
+__all__ = ["Config", "Result", "run", "run_variants", "write", "load_objects", "DISSERTATION", "LITERAL_VARIANTS"]
+
+# The choices a literal reading of §5.3-5.7 leaves open, each flipped alone,
+# and all flipped together (the literal network).
+LITERAL_VARIANTS = {
+    "neighbourhood in PP/IT too": {"neighbourhood_layers": "all"},
+    "unfired neurons may win": {"exclude_unfired": False},
+    "raw (uncentred) windows": {"center_windows": False},
+    "global top-1 under the pulvinar": {"pulvinar_winner": "global"},
+    "separate L4 / L2-3 top-1 (Eq. 5.4-5.5)": {"competition": "separate"},
+}
+LITERAL_VARIANTS["all literal"] = {k: v for d in LITERAL_VARIANTS.values() for k, v in d.items()}
 
 DISSERTATION = {"epochs": 30, "recognition": 0.95, "position_error_px": 1.1, "n_types": 5, "positions": 400}
 
@@ -133,17 +144,27 @@ def run(config: Config = Config(), progress: Callable[[int, dict], None] | None 
     return Result(config, net, names, metrics)
 
 
-def write(result: Result, out_dir) -> dict[str, Path]:
+def run_variants(config: Config, epochs: int) -> dict[str, dict]:
+    """Last-epoch scores of each literal variant (:data:`LITERAL_VARIANTS`), ``epochs`` epochs each."""
+    scores = {}
+    for name, change in LITERAL_VARIANTS.items():
+        variant = Config(**{**asdict(config), "epochs": epochs, "network": {**config.network, **change}})
+        scores[name] = run(variant).metrics["epochs"][-1]
+    return scores
+
+
+def write(result: Result, out_dir, variants: dict | None = None) -> dict[str, Path]:
     """Write metrics.json, the §5.8 figures, the network and report.md into ``out_dir``."""
     from cortexdev.wwn.figures import write_figures
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"metrics": out / "metrics.json", "network": out / "network.safetensors", "report": out / "report.md"}
-    paths["metrics"].write_text(json.dumps(result.metrics, indent=2))
+    metrics = dict(result.metrics, variants=variants) if variants else result.metrics
+    paths["metrics"].write_text(json.dumps(metrics, indent=2))
     io.save(result.network, paths["network"])
     paths.update(write_figures(result.network, result.metrics, out))
-    paths["report"].write_text(report(result.metrics))
+    paths["report"].write_text(report(result.metrics, variants))
     return paths
 
 
@@ -179,7 +200,18 @@ def report(m: dict, variants: dict | None = None) -> str:
         "and the backgrounds are other bundled photographs.",
     ]
     if variants:
-        lines += ["", "## Variants", "", "| variant | epochs | recognition | position error |", "|---|---|---|---|"]
-        for name, v in variants.items():
-            lines.append(f"| {name} | {v['epoch']} | {v['free']['recognition']:.1%} | {v['free']['position_error_px']:.2f} px |")
+        lines += [
+            "",
+            "## The choices a literal reading leaves open",
+            "",
+            "Free viewing after the epochs shown, each choice flipped alone from the defaults, then all together.",
+            "",
+            "| variant | epochs | recognition | position error | position given: recognition | type given: error |",
+            "|---|---|---|---|---|---|",
+        ]
+        for name, v in {"defaults (this run)": last, **variants}.items():
+            lines.append(
+                f"| {name} | {v['epoch']} | {v['free']['recognition']:.1%} | {v['free']['position_error_px']:.2f} px | "
+                f"{v['position_given']['recognition']:.1%} | {v['type_given']['position_error_px']:.2f} px |"
+            )
     return "\n".join(lines) + "\n"

@@ -1,0 +1,316 @@
+"""The three-layer in-place sensorimotor pathway (§4.3, §4.6, Alg. 1).
+
+=======  =====================================================  ==============
+layer    what it is                                             here
+=======  =====================================================  ==============
+1        sparse code of the 56×56 window (Eq. 4.5-4.6)          SparseCoder
+2        15×15 in-place neurons, bottom-up from layer 1 and     InPlaceLayer,
+         top-down from the motor (alpha = 0.3), top-1 winner     k = 1, (3, 3)
+         plus its 3×3 grid neighbours fire and learn
+3        motor: one neuron per class, bottom-up from layer 2    InPlaceLayer
+=======  =====================================================  ==============
+
+Training one sample (Alg. 1): the teacher imposes the motor vector m (one-hot
+class), layer 2 computes its pre-response (Eq. 4.10)
+
+    y^ = (1 - alpha) cos(w_b, x) + alpha cos(w_t, m),
+
+the winner and its 3×3 neighbours fire with their pre-responses, and they and
+the imposed motor neuron move their weights toward their response-weighted
+input with their own amnesic rate (Eq. 4.11). Testing: no motor is imposed,
+so the top-down term is silent (Fig. 4.9(c)); layer 2 responds from the
+bottom-up input alone and the motor neuron whose bottom-up weights are most
+similar (cosine) to layer 2's response names the class.
+
+Initialisation (§4.7.1): the first 225 samples become the 225 layer-2 neurons
+(bottom-up weights the sample, top-down weights its motor vector, age one
+update). Until all neurons are set, only the set ones compete.
+
+Open-ended development: a class never seen before adds a motor neuron and a
+top-down input line to every layer-2 neuron (zero weights, so it starts
+neutral), at any ``partial_fit``.
+
+Alg. 1 ties each layer-2 top-down weight to the matching layer-3 bottom-up
+weight; here each layer keeps its own (both are amnesic averages of the same
+co-occurrence of layer-2 firing and motor), as :class:`InPlaceLayer` learns them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import numbers
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, column_or_1d, validate_data
+
+from cortexdev.io import register
+from cortexdev.layers import InPlaceLayer, neighbourhood_offsets
+from cortexdev.pathway.sparse import SparseCoder
+from cortexdev.plasticity import AmnesicSchedule
+
+__all__ = ["SensorimotorPathway"]
+
+_LEARNED = ("classes_", "layer2_", "layer3_", "n_initialised_", "n_samples_seen_", "n_features_in_", "feature_names_in_")
+
+
+@register
+class SensorimotorPathway(ClassifierMixin, BaseEstimator):
+    """In-place sensorimotor pathway classifier: sparse coding, 15×15 layer 2, motor layer 3.
+
+    Parameters
+    ----------
+    grid : (rows, cols), default (15, 15)
+        Layer-2 neuron grid; its size is the number of initialising samples.
+    alpha : float in [0, 1], default 0.3
+        Weight of the top-down (motor) cosine in layer 2's pre-response (Eq. 4.10).
+    k : int, default 1
+        Layer-2 winners per sample (Alg. 1 line 10).
+    neighbourhood : tuple of odd int or None, default (3, 3)
+        Grid box around each winner that fires and learns with it (Alg. 1 line 11).
+    sparse_coding : bool, default True
+        Layer 1 on: code each window with ``coder``. Off: layer 2 sees the
+        raw features (pixels), and any number of features is accepted.
+    top_down : bool, default True
+        Layer 2 gets top-down input from the motor; off means alpha = 0 and no
+        top-down weights.
+    coder : SparseCoder or None
+        Layer 1; None means ``SparseCoder()`` with the default filter bank.
+    schedule : AmnesicSchedule or None
+        Plasticity of both layers; None means t1=20, t2=200, c=2, r=2000 (Alg. 1 line 16).
+
+    Attributes
+    ----------
+    classes_ : ndarray (n_classes,)
+        Sorted class labels; motor neuron ``i`` stands for ``classes_[i]``.
+    layer2_ : InPlaceLayer
+        grid × 1 neurons, n_inputs = code length, n_top = n_classes.
+    layer3_ : InPlaceLayer
+        1 × n_classes × 1 motor neurons, n_inputs = layer-2 size.
+    n_initialised_ : int
+        Layer-2 neurons set from a sample so far (at most rows × cols).
+    n_samples_seen_ : int
+    n_features_in_ : int
+
+    Notes
+    -----
+    With ``sparse_coding=False`` the pathway passes scikit-learn's
+    ``check_estimator`` except ``check_estimators_dtypes``, whose integer
+    data holds an all-zero row: a cosine with a zero vector is undefined, and
+    the pathway says so (ValueError) rather than guess. With sparse coding on
+    it takes only 56×56 windows, which the generic checks do not make.
+
+    Examples
+    --------
+    >>> from sklearn.datasets import make_blobs
+    >>> X, y = make_blobs(300, centers=[[5, 0], [0, 5]], random_state=0)
+    >>> model = SensorimotorPathway(grid=(5, 5), sparse_coding=False).fit(X, y)
+    >>> round(model.score(X, y), 2)
+    1.0
+    """
+
+    def __init__(
+        self,
+        grid=(15, 15),
+        alpha=0.3,
+        k=1,
+        neighbourhood=(3, 3),
+        sparse_coding=True,
+        top_down=True,
+        coder=None,
+        schedule=None,
+    ):
+        self.grid = grid
+        self.alpha = alpha
+        self.k = k
+        self.neighbourhood = neighbourhood
+        self.sparse_coding = sparse_coding
+        self.top_down = top_down
+        self.coder = coder
+        self.schedule = schedule
+
+    # ------------------------------------------------------------ checks
+    def _check_params(self) -> None:
+        grid = tuple(self.grid) if isinstance(self.grid, (tuple, list)) else None
+        if grid is None or len(grid) != 2 or any(
+            isinstance(g, bool) or not isinstance(g, numbers.Integral) or g < 1 for g in grid
+        ):
+            raise ValueError(f"grid must be two positive integers (rows, cols), got {self.grid!r}")
+        if isinstance(self.k, bool) or not isinstance(self.k, numbers.Integral) or not 1 <= self.k <= grid[0] * grid[1]:
+            raise ValueError(f"k must be an integer in [1, {grid[0] * grid[1]}], got {self.k!r}")
+        if isinstance(self.alpha, bool) or not isinstance(self.alpha, numbers.Real) or not 0.0 <= self.alpha <= 1.0:
+            raise ValueError(f"alpha must be a number in [0, 1], got {self.alpha!r}")
+        for name in ("sparse_coding", "top_down"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise TypeError(f"{name} must be a bool, got {type(getattr(self, name)).__name__}")
+        if self.coder is not None and not isinstance(self.coder, SparseCoder):
+            raise TypeError(f"coder must be a SparseCoder or None, got {type(self.coder).__name__}")
+        if self.schedule is not None and not isinstance(self.schedule, AmnesicSchedule):
+            raise TypeError(f"schedule must be an AmnesicSchedule or None, got {type(self.schedule).__name__}")
+        neighbourhood_offsets(self.neighbourhood)
+
+    @property
+    def layer1(self) -> SparseCoder | None:
+        """The sparse coder, or None when ``sparse_coding`` is off."""
+        if not self.sparse_coding:
+            return None
+        return SparseCoder() if self.coder is None else self.coder
+
+    def _code(self, X) -> np.ndarray:
+        """Layer 1's output for validated features X: sparse codes, or X itself."""
+        coder = self.layer1
+        S = X if coder is None else coder.transform(X)
+        zero = ~np.any(S != 0, axis=1)
+        if np.any(zero):
+            what = "sparse code" if coder is not None else "feature vector"
+            raise ValueError(
+                f"sample(s) {np.flatnonzero(zero)[:5].tolist()} give an all-zero {what}: layer 2's "
+                "cosine pre-response is undefined (a uniform window has no contrast to code)"
+            )
+        return S
+
+    @contextlib.contextmanager
+    def _unchanged_on_error(self):
+        """Restore the attributes if the body raises, so bad input leaves the model as it was."""
+        saved = dict(vars(self))
+        try:
+            yield
+        except BaseException:
+            vars(self).clear()
+            vars(self).update(saved)
+            raise
+
+    # ----------------------------------------------------------- learning
+    def fit(self, X, y):
+        """Reset, then learn the samples in order (one :meth:`partial_fit`)."""
+        with self._unchanged_on_error():
+            for name in _LEARNED:
+                if hasattr(self, name):
+                    delattr(self, name)
+            return self.partial_fit(X, y)
+
+    def partial_fit(self, X, y, classes=None):
+        """Learn the samples of ``(X, y)`` one at a time, in order (Alg. 1).
+
+        Labels never seen before, in ``y`` or ``classes``, get new motor neurons.
+        """
+        with self._unchanged_on_error():
+            self._check_params()
+            fresh = not hasattr(self, "classes_")
+            X, y = validate_data(self, X, y, reset=fresh, dtype=np.float64)
+            y = column_or_1d(y, warn=True)
+            check_classification_targets(y)
+            labels = np.unique(y) if classes is None else np.union1d(np.unique(y), np.asarray(classes))
+            S = self._code(X)
+            if fresh:
+                self._build(S.shape[1], labels)
+            else:
+                self._add_classes(labels)
+        self._learn(S, y)
+        return self
+
+    def _build(self, n_inputs: int, labels: np.ndarray) -> None:
+        rows, cols = self.grid
+        self.classes_ = labels
+        self.layer2_ = InPlaceLayer(
+            grid=(rows, cols, 1),
+            n_inputs=n_inputs,
+            n_top=len(labels) if self.top_down else 0,
+            alpha=float(self.alpha) if self.top_down else 0.0,
+            k=int(self.k),
+            neighbourhood=self.neighbourhood,
+            schedule=self.schedule,
+            init="zeros",
+        ).initialize()
+        self.layer3_ = InPlaceLayer(
+            grid=(1, len(labels), 1), n_inputs=rows * cols, k=1, schedule=self.schedule, init="zeros"
+        ).initialize()
+        self.n_initialised_ = 0
+        self.n_samples_seen_ = 0
+
+    def _add_classes(self, labels: np.ndarray) -> None:
+        """One new motor neuron, and one new top-down line into layer 2, per new label."""
+        new = np.setdiff1d(labels, self.classes_)
+        if len(new) == 0:
+            return
+        classes = np.union1d(self.classes_, new)
+        where = np.searchsorted(classes, new)
+        L2, L3 = self.layer2_, self.layer3_
+        L3.bottom_up_ = np.insert(L3.bottom_up_, where - np.arange(len(new)), 0.0, axis=0)
+        L3.ages_ = np.insert(L3.ages_, where - np.arange(len(new)), 1)
+        L3.set_params(grid=(1, len(classes), 1))
+        if self.top_down:
+            L2.top_down_ = np.insert(L2.top_down_, where - np.arange(len(new)), 0.0, axis=1)
+            L2.set_params(n_top=len(classes))
+        self.classes_ = classes
+
+    def _learn(self, S: np.ndarray, y: np.ndarray) -> None:
+        motor = (y[:, None] == self.classes_[None, :]).astype(np.float64)
+        Z = motor if self.top_down else None
+        L2 = self.layer2_
+        n_neurons = L2.n_neurons
+        n_init = min(n_neurons - self.n_initialised_, len(S))
+        responses = np.zeros((len(S), n_neurons))
+        if n_init:  # §4.7.1: the first samples become the neurons
+            first = self.n_initialised_
+            new = slice(first, first + n_init)
+            L2.bottom_up_[new] = S[:n_init]
+            if Z is not None:
+                L2.top_down_[new] = Z[:n_init]
+            L2.ages_[new] = 2
+            # Layer 2 does not learn while it is being set, so the responses can be
+            # batched: sample t competes among the neurons set up to and including its own.
+            candidates = np.arange(n_neurons)[None, :] <= first + np.arange(n_init)[:, None]
+            # Neurons set later in the batch did not exist yet: they stay silent.
+            responses[:n_init] = candidates * L2.respond(S[:n_init], None if Z is None else Z[:n_init], candidates=candidates)
+            self.n_initialised_ += n_init
+        if n_init < len(S):
+            responses[n_init:] = L2.update(S[n_init:], None if Z is None else Z[n_init:])
+        # Layer 3 learns from layer 2's training responses; the motor is imposed (y3 = m).
+        self.layer3_.learn(responses, response=motor, firing=motor.astype(bool))
+        self.n_samples_seen_ += len(S)
+
+    def _candidates(self, n_samples: int):
+        """Layer-2 neurons allowed to win: the initialised ones (None once all are)."""
+        n = self.layer2_.n_neurons
+        if self.n_initialised_ >= n:
+            return None
+        mask = np.zeros((n_samples, n), dtype=bool)
+        mask[:, : self.n_initialised_] = True
+        return mask
+
+    # ----------------------------------------------------------- recall
+    def layer2_response(self, X) -> np.ndarray:
+        """Layer 2's testing responses (n, rows × cols): no motor imposed, top-down silent."""
+        check_is_fitted(self, "classes_")
+        X = validate_data(self, X, reset=False, dtype=np.float64)
+        S = self._code(X)
+        return self.layer2_.respond(S, candidates=self._candidates(len(S)))
+
+    def motor_response(self, X) -> np.ndarray:
+        """Cosine of each motor neuron's weights with layer 2's response, (n, n_classes)."""
+        Y2 = self.layer2_response(X)
+        active = np.any(Y2 != 0, axis=1)
+        motor = np.zeros((len(Y2), len(self.classes_)))
+        if np.any(active):
+            motor[active] = self.layer3_.pre_response(Y2[active])
+        return motor
+
+    def predict_proba(self, X) -> np.ndarray:
+        """Motor responses, rectified and normalised to sum to one (uniform where all are <= 0)."""
+        motor = np.maximum(self.motor_response(X), 0.0)
+        total = motor.sum(axis=1, keepdims=True)
+        uniform = np.full_like(motor, 1.0 / motor.shape[1])
+        return np.divide(motor, total, out=uniform, where=total > 0)
+
+    def predict(self, X) -> np.ndarray:
+        """The class of the most responsive motor neuron."""
+        proba = self.predict_proba(X)
+        return self.classes_[np.argmax(proba, axis=1)]
+
+    @property
+    def storage_elements(self) -> int:
+        """Prototype vectors kept: the layer-2 neurons (Table 4.3's "storage elements")."""
+        check_is_fitted(self, "classes_")
+        return int(self.n_initialised_)
