@@ -1,0 +1,274 @@
+"""The IHDR / LBIHDR tree: update-tree, spawning with redistribution, and k-best retrieval (§2.4.3).
+
+Update-tree for a sample (x, y):
+
+1. From the root, follow at every internal node the x-cluster of smallest
+   SDNLL (:mod:`cortexdev.tree.statistics`) to a leaf. Internal nodes are
+   frozen (step 7), so a prototype always lies where its x routes.
+2. In the leaf, if the nearest prototype is closer than ``merge_threshold``,
+   (x, y) updates it by incremental averaging, else (x, y) is kept as a new
+   prototype with the next id (step 5). Ids are never reused or moved.
+3. IHDR: (x, y) updates the leaf's statistics (Update-node, Eq. 2.2-2.3).
+4. LBIHDR: from half maturity (``capacity // 2`` prototypes) the leaf runs a
+   balance job, one step per update (Eq. 2.5-2.7 and one k-means, or building
+   the new statistics); once built, the new statistics are updated by every
+   sample (Eq. 2.2-2.3) until maturity (time smoothing, §2.4.2, step 6).
+   Before that the leaf needs no statistics: it answers from its prototypes,
+   and the old statistics it would keep in IHDR are the ones balancing
+   replaces, so an LBIHDR leaf does not keep them.
+5. At maturity (``capacity`` prototypes) the leaf spawns one child per
+   x-cluster of its statistics (LBIHDR: the balanced ones), routes each
+   prototype to a child by SDNLL and is frozen (step 7); an IHDR child's
+   statistics are seeded from its prototypes by the y-cluster rule. Clusters that receive no prototype are
+   dropped first; a leaf whose prototypes all route to one cluster (IHDR with
+   a single y-cluster) cannot split and tries again ``capacity // 2``
+   prototypes later.
+
+Retrieval is IHDR's k-best search: the ``n_active`` paths of smallest score
+are kept at each level (leaves reached early keep their place), and the
+prototypes of the leaves reached are searched exhaustively. A path's score is
+the sum, over the nodes it passes, of the SDNLL of the child it takes minus
+the smallest SDNLL among that node's children (a log-likelihood ratio, 0 on
+the greedy path): raw SDNLLs of different nodes are not comparable, since
+each carries its own subspace's log-determinants.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cortexdev.io import register
+from cortexdev.tree.node import Node
+from cortexdev.tree.router import Router
+from cortexdev.tree.statistics import NodeStatistics, assign_y_clusters
+
+__all__ = ["HDRTree"]
+
+
+@register
+class HDRTree:
+    """The tree behind the estimators of :mod:`cortexdev.tree.estimators`; samples are float64 rows.
+
+    Parameters
+    ----------
+    n_features, n_outputs : int
+        Input dimension d and output dimension d_y.
+    n_clusters : int
+        q: the most x-clusters per node, so the most children.
+    capacity : int
+        Prototypes at which a leaf matures and spawns.
+    merge_threshold : float
+        A sample closer than this to its leaf's nearest prototype updates it.
+    euclidean_samples : float
+        n_s of the SDNLL.
+    schedule : AmnesicSchedule or None
+        Amnesic schedule of the statistics and of prototype averaging.
+    balanced : bool
+        LBIHDR (local balance and time smoothing) instead of IHDR.
+    classification : bool
+        Outputs are class distributions (one-hot codes, averaged), so
+        balancing counts prototypes per class.
+    random_state : int
+        Seeds the k-means runs.
+
+    Attributes
+    ----------
+    nodes_ : list of Node
+        Node 0 is the root; children follow their parents.
+    n_prototypes_ : int
+        Prototypes kept; their ids are 0 .. n_prototypes_ - 1.
+    n_events_ : dict
+        Counts of "balance_steps" and "redistributions" so far (timing studies mark them).
+    """
+
+    def __init__(self, n_features, n_outputs, n_clusters=6, capacity=200, merge_threshold=0.0, euclidean_samples=5.0,
+                 schedule=None, balanced=False, classification=False, random_state=0):
+        self.n_features = n_features
+        self.n_outputs = n_outputs
+        self.n_clusters = n_clusters
+        self.capacity = capacity
+        self.merge_threshold = merge_threshold
+        self.euclidean_samples = euclidean_samples
+        self.schedule = schedule
+        self.balanced = balanced
+        self.classification = classification
+        self.random_state = random_state
+        self._rng = np.random.default_rng(random_state)
+        root = Node.leaf(0, np.zeros((0, n_features)), np.zeros((0, n_outputs)), np.zeros(0, np.int64),
+                         np.zeros(0, np.int64), None if balanced else self._template().empty(n_features, n_outputs),
+                         capacity)
+        self.nodes_ = [root]
+        self.n_prototypes_ = 0
+        self.n_events_ = {"balance_steps": 0, "redistributions": 0}
+
+    def get_params(self, deep: bool = False) -> dict:
+        names = ("n_features", "n_outputs", "n_clusters", "capacity", "merge_threshold", "euclidean_samples",
+                 "schedule", "balanced", "classification", "random_state")
+        return {name: getattr(self, name) for name in names}
+
+    def _template(self) -> NodeStatistics:
+        return NodeStatistics(self.n_clusters, self.euclidean_samples, self.schedule)
+
+    @property
+    def depth(self) -> int:
+        """Edges from the root to the deepest leaf (0 for a root leaf)."""
+        return max(node.depth_ for node in self.nodes_ if node.is_leaf)
+
+    @property
+    def router(self) -> Router:
+        """The compiled copy of the routing statistics (derived state, rebuilt after loading)."""
+        router = getattr(self, "_router", None)
+        if router is None or router.n_nodes != len(self.nodes_):
+            router = self._router = Router.from_nodes(self.nodes_, self.n_features, self.n_clusters)
+        return router
+
+    # ---- update-tree --------------------------------------------------------------------------------
+
+    def descend(self, x: np.ndarray) -> int:
+        """Index of the leaf that x routes to (greedy: the nearest x-cluster at every node)."""
+        return int(self.router.route(x[None, :], 1)[0, 0])
+
+    def learn(self, x: np.ndarray, y: np.ndarray) -> int:
+        """Update the tree with one sample; returns the id of the prototype it created or updated."""
+        index = self.descend(x)
+        leaf = self.nodes_[index]
+        row, distance = leaf.nearest(x) if leaf.size_ else (-1, np.inf)
+        if distance < self.merge_threshold:
+            leaf.merge(row, x, y, self.schedule)
+            prototype_id = int(leaf.ids_[row])
+        else:
+            prototype_id = self.n_prototypes_
+            leaf.add(x, y, prototype_id)
+            self.n_prototypes_ += 1
+        if self.balanced:
+            self._balance(leaf, x, y)
+        else:
+            leaf.stats_.update(x, y)
+        if leaf.size_ >= leaf.split_at_:
+            self._spawn(index)
+        return prototype_id
+
+    def _balance(self, leaf: Node, x: np.ndarray, y: np.ndarray) -> None:
+        if leaf.balance_state_ == "ready":
+            leaf.balance_stats_.update(x, y)
+        elif leaf.balance_state_ != "idle":
+            self._balance_step(leaf)
+        elif leaf.size_ >= leaf.split_at_ - self.capacity // 2:
+            leaf.start_balance(self.classification, self.n_clusters)
+
+    def _balance_step(self, leaf: Node) -> None:
+        leaf.balance_step(self._template(), int(self._rng.integers(2**31 - 1)), max(self.capacity // 2, 2))
+        self.n_events_["balance_steps"] += 1
+
+    def _spawn(self, index: int) -> None:
+        leaf = self.nodes_[index]
+        if self.balanced:
+            while leaf.balance_state_ != "ready":
+                if leaf.balance_state_ == "idle":
+                    leaf.start_balance(self.classification, self.n_clusters)
+                else:
+                    self._balance_step(leaf)
+            stats = leaf.balance_stats_
+        else:
+            stats = leaf.stats_
+        X, Y, ids, ages = leaf.prototypes()
+        while stats.n_clusters_ >= 2:
+            route = np.argmin(stats.distances(X), axis=1)
+            used = np.unique(route)
+            if len(used) == stats.n_clusters_:
+                break
+            stats = stats.subset(used)
+        if stats.n_clusters_ < 2:
+            leaf.split_at_ = leaf.size_ + self.capacity // 2
+            if self.balanced:
+                leaf._reset_balance()
+            return
+        router = self.router
+        children = []
+        for cluster in range(stats.n_clusters_):
+            rows = np.flatnonzero(route == cluster)
+            child_stats = None
+            if not self.balanced:
+                groups = assign_y_clusters(Y[rows], self.n_clusters, self.schedule)
+                child_stats = self._template().seeded(X[rows], Y[rows], groups)
+            children.append(len(self.nodes_))
+            self.nodes_.append(
+                # A child that starts past half maturity still gets half a capacity of updates to balance in.
+                Node.leaf(leaf.depth_ + 1, X[rows], Y[rows], ids[rows], ages[rows], child_stats,
+                          max(self.capacity, len(rows) + self.capacity // 2))
+            )
+        leaf.freeze(stats, np.array(children))
+        router.add_leaves(len(children))
+        router.freeze(index, leaf.stats_, leaf.children_)
+        self.n_events_["redistributions"] += 1
+
+    # ---- retrieval ----------------------------------------------------------------------------------
+
+    def _candidates(self, X, sqnorms, samples, nodes, n_neighbors):
+        """(sample, squared distance, id, y^) of the nearest prototypes of each sample in each of its leaves."""
+        order = np.argsort(nodes, kind="stable")
+        samples, nodes = samples[order], nodes[order]
+        starts = np.r_[0, np.flatnonzero(np.diff(nodes)) + 1]
+        parts = []
+        for start, stop in zip(starts, np.r_[starts[1:], len(nodes)]):
+            leaf = self.nodes_[nodes[start]]
+            size = leaf.size_
+            if size == 0:
+                continue
+            who = samples[start:stop]
+            squared = leaf.sqnorms_[:size] - 2.0 * (X[who] @ leaf.x_[:size].T)
+            width = min(n_neighbors, size)
+            if width < size:
+                rows = np.argpartition(squared, width - 1, axis=1)[:, :width]
+                squared = squared[np.arange(len(who))[:, None], rows]
+            else:
+                rows = np.broadcast_to(np.arange(size), squared.shape)
+            parts.append((np.repeat(who, width), (squared + sqnorms[who][:, None]).ravel(),
+                          leaf.ids_[rows].ravel(), leaf.y_[rows].reshape(-1, self.n_outputs)))
+        if not parts:
+            return np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, self.n_outputs))
+        return tuple(np.concatenate(column) for column in zip(*parts))
+
+    def search(self, X: np.ndarray, n_neighbors: int = 1, n_active: int = 1):
+        """The ``n_neighbors`` nearest prototypes of each row of X among its k-best leaves.
+
+        A sample whose leaves hold fewer than ``n_neighbors`` prototypes in
+        all is searched over every leaf. Needs ``n_neighbors <= n_prototypes_``.
+        Distances are ``sqrt(|x|^2 + |x^|^2 - 2 x . x^)``, as scikit-learn's
+        brute-force search computes them.
+
+        Returns
+        -------
+        distances : ndarray (n, n_neighbors)
+            Euclidean, increasing along each row.
+        ids : ndarray of int64 (n, n_neighbors)
+            Stable prototype ids.
+        outputs : ndarray (n, n_neighbors, n_outputs)
+            The prototypes' y^.
+        """
+        sqnorms = np.einsum("ij,ij->i", X, X)
+        leaves = self.router.route(X, n_active).ravel()
+        reached = leaves >= 0
+        samples = np.repeat(np.arange(len(X)), n_active)[reached]
+        columns = self._candidates(X, sqnorms, samples, leaves[reached], n_neighbors)
+        short = np.flatnonzero(np.bincount(columns[0], minlength=len(X)) < n_neighbors)
+        if len(short):
+            every = np.flatnonzero([node.is_leaf for node in self.nodes_])
+            extra = self._candidates(X, sqnorms, np.repeat(short, len(every)), np.tile(every, len(short)), n_neighbors)
+            kept = ~np.isin(columns[0], short)
+            columns = tuple(np.concatenate([column[kept], more]) for column, more in zip(columns, extra))
+        who, squared, ids, outputs = columns
+        order = np.lexsort((ids, squared, who))
+        keep = order[_rank_within(who[order]) < n_neighbors]
+        shape = (len(X), n_neighbors)
+        distances = np.sqrt(np.maximum(squared[keep], 0.0)).reshape(shape)
+        return distances, ids[keep].reshape(shape), outputs[keep].reshape(*shape, self.n_outputs)
+
+
+def _rank_within(sorted_groups: np.ndarray) -> np.ndarray:
+    """Position of each entry within its run of equal values (the array is sorted by group)."""
+    if not len(sorted_groups):
+        return np.zeros(0, dtype=np.int64)
+    starts = np.r_[0, np.flatnonzero(np.diff(sorted_groups)) + 1]
+    lengths = np.diff(np.r_[starts, len(sorted_groups)])
+    return np.arange(len(sorted_groups)) - np.repeat(starts, lengths)
