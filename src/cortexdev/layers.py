@@ -442,19 +442,35 @@ def _scan_rows(X):
 
 
 @njit(cache=True)
+def first_max(values, candidates):
+    """Index of the largest value among candidates; values equal to 12 decimals go to the lowest index.
+
+    The same as an argmax of ``round(values, 12)``, but rounding only the few
+    values within 1e-12 of the maximum. Returns -1 when there is no candidate.
+    """
+    best = -1
+    top = -np.inf
+    for i in range(values.shape[0]):
+        if candidates[i] and (best < 0 or values[i] > top):
+            best, top = i, values[i]
+    if best <= 0:
+        return best
+    key = np.round(top, _TIE_DECIMALS)
+    low = top - 10.0 ** (-_TIE_DECIMALS)
+    for i in range(best):
+        if candidates[i] and values[i] >= low and np.round(values[i], _TIE_DECIMALS) == key:
+            return i
+    return best
+
+
+@njit(cache=True)
 def _compete_row(pre, k, offsets, grid, candidates, firing):
     """Top-k of ``pre`` among ``candidates`` plus their grid neighbours -> ``firing`` (bool, in place)."""
-    n = pre.shape[0]
-    key = np.empty(n)
-    for i in range(n):
-        key[i] = np.round(pre[i], _TIE_DECIMALS) if candidates[i] else -np.inf
+    open_ = candidates.copy()
     rows, cols, depth = grid[0], grid[1], grid[2]
     for _ in range(k):
-        best = 0
-        for i in range(1, n):
-            if key[i] > key[best]:
-                best = i
-        key[best] = -np.inf
+        best = first_max(pre, open_)
+        open_[best] = False
         r, c, d = best // (cols * depth), (best // depth) % cols, best % depth
         for m in range(offsets.shape[0]):
             rr, cc, dd = r + offsets[m, 0], c + offsets[m, 1], d + offsets[m, 2]

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from cortexdev.layers import _TIE_DECIMALS, _compete_row, _learn_row
+from cortexdev.layers import _compete_row, _learn_row, first_max
 
 WINDOW_WINNER, GLOBAL_WINNER = 0, 1
 
@@ -80,19 +80,6 @@ def _norms(W, out):
 
 
 @njit(cache=True)
-def _argmax(values, candidates):
-    """Index of the largest value among candidates, ties (to 12 decimals) to the lower index."""
-    best = -1
-    best_key = -np.inf
-    for i in range(values.shape[0]):
-        if candidates[i]:
-            key = np.round(values[i], _TIE_DECIMALS)
-            if best < 0 or key > best_key:
-                best, best_key = i, key
-    return best
-
-
-@njit(cache=True)
 def _sparse_cosine(W, w_norm, y, out):
     """out[i] = cos(W[i], y) using only the non-zero entries of y (responses are sparse)."""
     nz = np.flatnonzero(y)
@@ -125,13 +112,13 @@ def _compete_area(bottom_up, top_down, alpha, separate, candidates, out):
     if not separate:
         for i in range(out.shape[0]):
             out[i] = alpha * bottom_up[i] + (1.0 - alpha) * top_down[i]
-        return _argmax(out, candidates)
+        return first_max(out, candidates)
     out[:] = 0.0
-    i4 = _argmax(bottom_up, candidates)
-    i23 = _argmax(top_down, candidates)
+    i4 = first_max(bottom_up, candidates)
+    i23 = first_max(top_down, candidates)
     out[i4] += alpha * bottom_up[i4]
     out[i23] += (1.0 - alpha) * top_down[i23]
-    return _argmax(out, candidates)
+    return first_max(out, candidates)
 
 
 @njit(cache=True)
@@ -222,9 +209,9 @@ def train_kernel(
             if pulvinar_winner == WINDOW_WINNER:
                 for i in range(n2):
                     out2[i] = alpha_v2 * b4[i] + (1.0 - alpha_v2) * b23[i]
-                winner = _argmax(out2, pulvinar)
+                winner = first_max(out2, pulvinar)
             else:
-                winner = _argmax(post, all2)
+                winner = first_max(post, all2)
             # Lateral excitation: neighbours learn with the winner (§5.7.1) ...
             _fire(winner, post, offsets if hood else single, grid2, f2, y2)
             _learn_row(win, rows2, z2, True, W2, T2, a2, y2, f2, schedule)
@@ -327,5 +314,5 @@ def predict_kernel(
             z2[npp:] = yi
         _sparse_cosine(Wm, nm, yp, pm)
         _sparse_cosine(Wt, nt, yi, tm)
-        out_positions[s] = _argmax(pm, candm)
-        out_types[s] = _argmax(tm, candt)
+        out_positions[s] = first_max(pm, candm)
+        out_types[s] = first_max(tm, candt)
