@@ -187,3 +187,15 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     assert set(literal) == {"neighbourhood_layers", "exclude_unfired", "center_windows", "pulvinar_winner", "competition"}
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)
     WhereWhatNetwork(**literal).partial_fit(X, P, T).predict(X)
+
+
+def test_report_sets_the_cnn_peer_beside_the_network():
+    pytest.importorskip("torch")
+    from cortexdev.experiments.wwn import Config, report, run
+
+    result = run(Config(epochs=1, baseline=True))
+    cnn = result.metrics["baseline_cnn"]
+    assert cnn["epochs"][0]["epoch"] == 1 and cnn["n_parameters"] > 0
+    assert cnn["n_test"] == result.metrics["n_test"]
+    text = report(result.metrics)
+    assert "two-head CNN" in text and f"{cnn['n_parameters']:,}" in text

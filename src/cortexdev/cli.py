@@ -106,6 +106,12 @@ def _run_wwn(config, out: Path, title: str, variant_epochs: int = 0) -> None:
     table.add_row("position given: recognition", "—", f"{last['position_given']['recognition']:.1%}")
     table.add_row("type given: position error", "—", f"{last['type_given']['position_error_px']:.2f} px")
     table.add_row("training speed", "—", f"{m['train_iterations_per_second']:.0f} iterations/s")
+    cnn = m.get("baseline_cnn")
+    if cnn:
+        table.add_row(
+            "peer: two-head CNN, same stimuli", "—",
+            f"{cnn['recognition']:.1%}, {cnn['position_error_px']:.2f} px",
+        )  # fmt: skip
     if variants:
         for name, v in variants.items():
             table.add_row(f"variant: {name} ({v['epoch']} ep.)", "—", f"{v['free']['recognition']:.1%}, {v['free']['position_error_px']:.2f} px")
@@ -120,12 +126,14 @@ def wwn(
     objects: str = typer.Option("paper", help="'paper', 'fashion-mnist' or a folder of object images."),
     masks: bool = typer.Option(False, help="Paste objects through their masks (background shows around them)."),
     variants: int = typer.Option(0, min=0, help="Also run each literal-reading variant for this many epochs (0: none)."),
+    baseline: bool = typer.Option(False, help="Also train the two-head CNN peer on the same stimuli (needs the torch extra)."),
     seed: int = typer.Option(0, help="Random seed."),
 ) -> None:
     """Where-What Network: attention and recognition in natural backgrounds (§5.8)."""
     from cortexdev.experiments.wwn import Config
 
-    _run_wwn(Config(epochs=epochs, objects=objects, masks=masks, seed=seed), out, "Where-What Network", variants)
+    config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline)
+    _run_wwn(config, out, "Where-What Network", variants)
 
 
 @app.command()

@@ -55,6 +55,8 @@ class Config:
     """Seeds the network and the stimuli."""
     network: dict = field(default_factory=dict)
     """Extra WhereWhatNetwork parameters (e.g. the literal variants)."""
+    baseline: bool = False
+    """Also train the two-head CNN peer (``cortexdev.experiments.wwn_baseline``, needs torch) on the same stimuli."""
 
 
 @dataclass
@@ -139,8 +141,17 @@ def run(config: Config = Config(), progress: Callable[[int, dict], None] | None 
         "train_iterations_per_second": float(
             3 * len(images) * len(epochs) / sum(e["train_seconds"] for e in epochs)
         ),
+        "n_parameters": int(sum(layer.bottom_up_.size + (0 if layer.top_down_ is None else layer.top_down_.size)
+                                for layer in (net.v2_, net.pp_, net.it_, net.pm_, net.tm_))),
         "dissertation": DISSERTATION,
     }
+    if config.baseline:
+        if config.objects != "paper" or config.masks:
+            raise ValueError("the CNN baseline runs on the paper task only (objects='paper', masks=False)")
+        from cortexdev.experiments import wwn_baseline
+
+        cnn = wwn_baseline.run(wwn_baseline.Config(epochs=config.epochs, seed=config.seed))
+        metrics["baseline_cnn"] = {k: v for k, v in cnn.items() if k != "model"}
     return Result(config, net, names, metrics)
 
 
@@ -199,6 +210,25 @@ def report(m: dict, variants: dict | None = None) -> str:
         "backgrounds are not bundled; the objects above are cut from photographs bundled with scikit-image, "
         "and the backgrounds are other bundled photographs.",
     ]
+    cnn = m.get("baseline_cnn")
+    if cnn:
+        c3 = cnn["epochs"][min(2, len(cnn["epochs"]) - 1)]
+        cl = cnn["epochs"][-1]
+        lines += [
+            "",
+            "## Peer: a two-head CNN on the same stimuli, the same number of presentations",
+            "",
+            "| | WWN, epoch %d | CNN, epoch %d | WWN, epoch %d | CNN, epoch %d |" % (by3["epoch"], c3["epoch"], last["epoch"], cl["epoch"]),
+            "|---|---|---|---|---|",
+            f"| recognition | {by3['free']['recognition']:.1%} | {c3['free']['recognition']:.1%} | "
+            f"{last['free']['recognition']:.1%} | {cl['free']['recognition']:.1%} |",
+            f"| position error | {by3['free']['position_error_px']:.2f} px | {c3['free']['position_error_px']:.2f} px | "
+            f"{last['free']['position_error_px']:.2f} px | {cl['free']['position_error_px']:.2f} px |",
+            "",
+            f"Parameters: WWN {m['n_parameters']:,} weights, CNN {cnn['n_parameters']:,}. Training time: WWN "
+            f"{sum(e['train_seconds'] for e in m['epochs']):.1f} s, CNN {cnn['train_seconds']:.1f} s "
+            "(one thread each). The CNN has no attention modes: it cannot be told where to look or what to find.",
+        ]
     if variants:
         lines += [
             "",
