@@ -68,7 +68,7 @@ def test_v2_bottom_up_equals_a_naive_per_neuron_cosine(trained):
         win = sliding_window_view(X[s], (21, 21)).reshape(400, 441)
         win = win - win.mean(axis=1, keepdims=True)
         naive = [W[i] @ win[i // 3] / (np.linalg.norm(W[i]) * np.linalg.norm(win[i // 3])) for i in range(1200)]
-        np.testing.assert_allclose(b[s], naive, atol=1e-12)
+        np.testing.assert_allclose(b[s], naive, atol=1e-5)  # the batched products run in float32
 
 
 def test_learns_where_and_what_on_held_out_backgrounds(trained):
