@@ -28,19 +28,15 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse
 import json
-import platform
-import statistics
-import time
 from dataclasses import asdict, dataclass
 
-import numba
 import numpy as np
 import scipy
 import scipy.linalg
-import sklearn
 from sklearn.decomposition import IncrementalPCA
-from threadpoolctl import threadpool_info, threadpool_limits
+from threadpoolctl import threadpool_limits
 
+from _harness import blas_summary, interleaved_medians, machine, print_table
 from cortexdev.data import natural_images, sample_patches
 from cortexdev.decomposition import CCIPCA
 
@@ -129,74 +125,6 @@ def methods(X: np.ndarray, k: int, large_batch: int) -> dict:
             lambda model: stream(model, X, large_batch),
         ),
     }
-
-
-def interleaved_medians(jobs: dict, repeats: int) -> tuple[dict, dict]:
-    """Median seconds of ``work(prepare())`` for each ``name: (prepare, work)``, timing only ``work``.
-
-    Each round runs every job once, in turn, so a slow spell of a shared
-    machine hits all of them alike and their ratios stay comparable. One
-    untimed round comes first (numba compilation, caches). Returns the
-    medians and the last result of each job.
-    """
-    times = {name: [] for name in jobs}
-    results = {}
-    for round_ in range(repeats + 1):
-        for name, (prepare, work) in jobs.items():
-            state = prepare()
-            start = time.perf_counter()
-            results[name] = work(state)
-            if round_:
-                times[name].append(time.perf_counter() - start)
-    return {name: statistics.median(values) for name, values in times.items()}, results
-
-
-def machine() -> dict:
-    """CPU model, usable cores and library versions, as the report prints them."""
-    cpu = "unknown"
-    with open("/proc/cpuinfo") as cpuinfo:
-        for line in cpuinfo:
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    return {
-        "cpu": cpu,
-        "cores": len(os.sched_getaffinity(0)),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "scikit-learn": sklearn.__version__,
-        "numba": numba.__version__,
-    }
-
-
-def blas_summary() -> list[str]:
-    """One line per thread pool threadpoolctl sees (BLAS and OpenMP), with its thread count."""
-    return [
-        f"{pool['internal_api']} {pool.get('version')} ({pool.get('threading_layer', '?')} threading, "
-        f"{pool.get('architecture', '?')}), num_threads={pool['num_threads']}: {pool['filepath']}"
-        for pool in threadpool_info()
-    ]
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def print_table(header, rows):
-    """A plain-text table: numeric columns right-aligned, text columns left-aligned."""
-    lines = [[str(cell) for cell in line] for line in [header, *rows]]
-    columns = list(zip(*lines))
-    widths = [max(len(cell) for cell in column) for column in columns]
-    numeric = [all(_is_number(cell) for cell in column[1:]) for column in columns]
-    for i, line in enumerate(lines):
-        print("  ".join(cell.rjust(w) if right else cell.ljust(w) for cell, w, right in zip(line, widths, numeric)))
-        if i == 0:
-            print("  ".join("-" * w for w in widths))
 
 
 def run(config: Config) -> list[dict]:

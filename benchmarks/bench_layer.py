@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from bench_ccipca import blas_summary, interleaved_medians, machine, print_table
+from _harness import blas_summary, interleaved_medians, machine, print_table
 from cortexdev.data import natural_images, sample_patches
 from cortexdev.layers import InPlaceLayer
 

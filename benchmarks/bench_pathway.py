@@ -33,7 +33,6 @@ import json
 import platform
 import time
 
-import numpy as np
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from cortexdev.data import natural_images

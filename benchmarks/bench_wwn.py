@@ -49,7 +49,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_ccipca import blas_summary, machine  # noqa: E402
+from _harness import blas_summary, machine, print_table  # noqa: E402
 
 from cortexdev.experiments import wwn as wwn_experiment  # noqa: E402
 from cortexdev.experiments import wwn_baseline  # noqa: E402
@@ -76,26 +76,6 @@ class Config:
 
 
 QUICK = Config(epochs=2, n_epoch=400, repeats=1)
-
-
-def print_table(header, rows):
-    """A plain-text table: columns of numbers (blank cells allowed) right-aligned, text left-aligned."""
-    lines = [[str(cell) for cell in line] for line in [header, *rows]]
-    columns = list(zip(*lines))
-    widths = [max(len(cell) for cell in column) for column in columns]
-
-    def number(text):
-        try:
-            float(text.replace(" / ", "0"))
-        except ValueError:
-            return text == ""
-        return True
-
-    right = [all(number(cell) for cell in column[1:]) for column in columns]
-    for i, line in enumerate(lines):
-        print("  ".join(cell.rjust(w) if r else cell.ljust(w) for cell, w, r in zip(line, widths, right)).rstrip())
-        if i == 0:
-            print("  ".join("-" * w for w in widths))
 
 
 def wwn_parameters(net: WhereWhatNetwork) -> int:
