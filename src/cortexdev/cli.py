@@ -251,6 +251,35 @@ def trees(
     console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
 
 
+navigation_app = typer.Typer(help="Vision-based navigation on Gymnasium CarRacing (chapter 2).", no_args_is_help=True)
+app.add_typer(navigation_app, name="navigation")
+
+
+@navigation_app.command("collect")
+def navigation_collect(
+    out: Path = typer.Option(Path("runs/navigation/recordings"), help="Output directory."),
+    tracks: int = typer.Option(6, min=1, help="Seeded tracks to drive."),
+    steps: int = typer.Option(1000, min=1, help="Steps per track after the zoom animation."),
+    seed: int = typer.Option(0, help="Seeds the tracks and the exploration noise."),
+    noise: float = typer.Option(0.3, min=0.0, help="Standard deviation of the teacher's steering noise."),
+) -> None:
+    """Record the teacher driver with exploration noise: views and ground truth per track (npz)."""
+    from cortexdev.navigation.collect import Config, collect
+
+    config = Config(n_tracks=tracks, n_steps=steps, seed=seed, noise_std=noise)
+    with _progress() as progress:
+        task = progress.add_task("driving", total=tracks * steps)
+        metrics = collect(config, out, progress=lambda done: progress.update(task, completed=done))
+    table = Table(title="navigation collect")
+    for column in ("track", "seed", "frames", "reward", "off-centre RMS (m)"):
+        table.add_column(column, justify="right")
+    for row in metrics["tracks"]:
+        table.add_row(row["file"], str(row["track_seed"]), str(row["frames"]), f"{row['reward']:.1f}",
+                      f"{row['off_centre_m_rms']:.2f}")
+    console.print(table)
+    console.print(f"wrote {metrics['frames']} frames to {out}")
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()
 
