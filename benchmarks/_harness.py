@@ -61,9 +61,15 @@ def blas_summary() -> list[str]:
     """One line per thread pool threadpoolctl sees (BLAS and OpenMP), with its thread count."""
     return [
         f"{pool['internal_api']} {pool.get('version')} ({pool.get('threading_layer', '?')} threading, "
-        f"{pool.get('architecture', '?')}), num_threads={pool['num_threads']}: {pool['filepath']}"
+        f"{pool.get('architecture', '?')}), num_threads={pool['num_threads']}: {_library(pool['filepath'])}"
         for pool in threadpool_info()
     ]
+
+
+def _library(path: str) -> str:
+    """A shared library's path from its package folder on (``numpy.libs/libscipy_openblas...so``)."""
+    parts = os.path.normpath(path).split(os.sep)
+    return os.path.join(*parts[-2:]) if len(parts) >= 2 else path
 
 
 def _is_number(text: str) -> bool:
