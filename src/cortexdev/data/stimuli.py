@@ -140,7 +140,7 @@ def fashion_objects(n_per_class: int = 100, *, size: int = 21, split: str = "tra
     """
     from skimage.transform import resize
 
-    from cortexdev.data import FASHION_MNIST_CLASSES, fashion_mnist
+    from cortexdev.data.fashion import FASHION_MNIST_CLASSES, fashion_mnist
 
     images, labels = fashion_mnist(path, split=split)
     rng = np.random.default_rng(rng)
