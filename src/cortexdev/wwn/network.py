@@ -85,7 +85,10 @@ class WhereWhatNetwork(BaseEstimator):
         "window" (default): under the pulvinar the V2 winner is the best
         mixed pre-response inside the pulvinar window. "global": Eq. 5.4-5.5
         read literally, a global top-1 of the post-response, which leaves the
-        window's neurons tied at the pulvinar's value.
+        window's neurons tied at the pulvinar's value. The tie arises only
+        with ``competition="separate"``; with "mixed" every window neuron keeps
+        its own mixed pre-response under the pulvinar's lift, and the two
+        choices pick the same winner.
     competition : {"mixed", "separate"}
         "mixed" (default): each area mixes its L4 and L2/3 pre-responses, then
         takes the top-1 (Eq. 4.10, the in-place layer's own rule), so a
