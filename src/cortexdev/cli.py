@@ -280,6 +280,71 @@ def navigation_collect(
     console.print(f"wrote {metrics['frames']} frames to {out}")
 
 
+def _run_navigation(config, out: Path) -> None:
+    from cortexdev.experiments import navigation as experiment
+
+    with _progress() as progress:
+        task = progress.add_task("navigation", total=None)
+        result = experiment.run(config, progress=lambda stage: progress.update(task, description=stage))
+    paths = experiment.write(result, out)
+    m = result.metrics
+    if "table_2_1" in m:
+        table = Table(title="Table 2.1 on CarRacing: heading RMS error (°)")
+        for column in ("method", "resubstitution", "1 in 6", "held-out tracks", "test ms/frame"):
+            table.add_column(column, justify="left" if column == "method" else "right")
+        t = m["table_2_1"]
+        for method, row in t["resubstitution"]["methods"].items():
+            if "rms_deg" not in row:
+                table.add_row(method, row["status"][:60], "", "", "")
+                continue
+            table.add_row(method, *(f"{t[p]['methods'][method]['rms_deg']:.2f}" for p in experiment.PROTOCOLS),
+                          f"{row['test_ms_per_frame']:.2f}")
+        console.print(table)
+        console.print("dissertation: IHDR 0.252° / 1.165° / 22.4 ms; LBIHDR 0° / 0.683° / 12.8 ms")
+    if "closed_loop" in m:
+        cl = m["closed_loop"]
+        console.print(f"closed loop on {len(cl['agent']['drives'])} unseen tracks: agent reward "
+                      f"{cl['agent']['mean_reward']:.0f} ({cl['agent']['mean_tiles_fraction']:.1%} tiles), teacher "
+                      f"{cl['teacher']['mean_reward']:.0f} ({cl['teacher']['mean_tiles_fraction']:.1%} tiles)")
+    console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
+
+
+@navigation_app.command("table")
+def navigation_table(
+    out: Path = typer.Option(Path("runs/navigation/table"), help="Output directory."),
+    tracks: int = typer.Option(6, min=2, help="Seeded tracks recorded."),
+    steps: int = typer.Option(300, min=12, help="Steps recorded per track."),
+    test_tracks: int = typer.Option(2, min=1, help="Last tracks held out whole."),
+    recordings: Path = typer.Option(None, help="Use these recorded tracks (navigation collect) instead of recording."),
+    cnn: bool = typer.Option(True, help="Train the CNN peer (needs torch)."),
+    drive_tracks: int = typer.Option(0, min=0, help="Also drive this many unseen tracks in closed loop."),
+    seed: int = typer.Option(0, help="Seeds the tracks, the agents and the peers."),
+) -> None:
+    """Table 2.1: heading error of IHDR and LBIHDR agents beside ridge and CNN peers; Figs. 2.9-2.11."""
+    from cortexdev.experiments.navigation import Config
+
+    config = Config(n_tracks=tracks, n_steps=steps, n_test_tracks=test_tracks, seed=seed, cnn=cnn,
+                    recordings=None if recordings is None else str(recordings), n_drive_tracks=drive_tracks)
+    _run_navigation(config, out)
+
+
+@navigation_app.command("drive")
+def navigation_drive(
+    out: Path = typer.Option(Path("runs/navigation/drive"), help="Output directory."),
+    tracks: int = typer.Option(6, min=2, help="Seeded tracks recorded for training."),
+    steps: int = typer.Option(300, min=12, help="Steps recorded per track."),
+    drive_tracks: int = typer.Option(10, min=1, help="Unseen tracks driven."),
+    drive_steps: int = typer.Option(1000, min=1, help="Step limit of each drive."),
+    seed: int = typer.Option(0, help="Seeds the tracks and the agent."),
+) -> None:
+    """Closed loop: the agent trained on recorded tracks drives unseen ones, beside the teacher."""
+    from cortexdev.experiments.navigation import Config
+
+    config = Config(n_tracks=tracks, n_steps=steps, seed=seed, table=False, n_drive_tracks=drive_tracks,
+                    drive_steps=drive_steps)
+    _run_navigation(config, out)
+
+
 def main() -> None:  # pragma: no cover - console entry point
     app()
 

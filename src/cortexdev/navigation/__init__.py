@@ -10,6 +10,11 @@ module                    concept
 ``collect``               the teacher driver with exploration noise; recorded tracks
 ``convergence``           Figs. 2.9-2.11: visits until Q-learning converges, top-1
                           and top-k updating
+``agent``                 :class:`NavigationAgent`: six window trees with the
+                          motivational system (covert), a seventh tree for the
+                          heading (overt), the teacher imposing wrong headings
+``baselines``             the peers of Table 2.1: ridge regression and an
+                          ALVINN-style CNN on the same inputs
 ========================  ==========================================================
 
 ``road``, ``env`` and ``collect`` need the ``driving`` extra (``gymnasium[box2d]``);

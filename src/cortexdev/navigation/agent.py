@@ -1,0 +1,359 @@
+"""The navigation agent of Fig. 2.2: covert boundary attention by reinforcement, overt heading by supervision.
+
+Two levels of cognitive mapping (§2.3, the steps of §2.6):
+
+*Covert behaviour.* Each of the six attention windows (80×20×3, flattened,
+scaled to [0, 1]) has its own first-level :class:`~cortexdev.tree.LBIHDRClassifier`
+and :class:`~cortexdev.motivation.MotivationalSystem`. Per frame and window:
+
+1. query the tree for the ``n_neighbors`` nearest states (step 3), the
+   prototype updating queue;
+2. update the tree with the window and a*(t), the best action of the matched
+   state (step 4: merged into a prototype closer than ``merge_threshold``,
+   otherwise kept as a new state; the prototype is the pair (r(t), a*(t)) of §2.4);
+3. choose an internal action (a boundary type a1..a5) by Boltzmann
+   exploration at the matched state; the teacher rewards it +1 if it is the
+   window's ground-truth type and -1 otherwise (§2.7.2, step 5);
+4. the reward updates every queued state by Eq. 2.9 (step 6), the new state
+   of step 2 included, so that a new state starts from the teacher's verdict
+   on its own image.
+
+The attended boundary location e_i is the middle column of the chosen range
+(§2.2). Predicting, the action is the largest-Q action of the nearest state.
+
+*Overt behaviour.* The road vector e = (e_1..e_6), centred on each window and
+divided by a range width (16 px), plus the desired path (10 points, metres,
+divided by ``PATH_SCALE``) form the 26-d input of the seventh tree (LBIHDR or
+IHDR regressor). Per frame (steps 7-10): retrieve the heading of the nearest
+state; if it is within ``heading_tolerance`` of the teacher's heading it is
+kept as the prototype's action, otherwise the teacher imposes his heading;
+the tree is updated with that pair (merged below ``heading_merge_threshold``,
+else saved).
+
+:meth:`partial_fit` runs a call's frames through the covert level first,
+then through the overt level with e from the covert behaviour *as learned*
+(:meth:`attend`, the largest-Q types), not from the exploratory actions taken
+while learning: in Fig. 2.12 the teacher supervises the heading on the edge
+points the covert module provides, and teaching it on exploration noise (44 %
+of the types right in a first pass, against about 80 % after it) would give
+it inputs it never meets when driving. Covert learning never reads the
+heading tree, so two agents can share a covert level (``copy.deepcopy``
+after :meth:`learn_covert`, then :meth:`learn_overt` on each).
+
+Examples
+--------
+>>> agent = NavigationAgent(random_state=0)                       # doctest: +SKIP
+>>> agent.partial_fit(rec["view"], rec["path"], rec["boundary_type"], rec["heading"])  # doctest: +SKIP
+>>> agent.predict(rec["view"], rec["path"])                       # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from sklearn.base import BaseEstimator
+
+from cortexdev.io import register
+from cortexdev.motivation import MotivationalSystem, TemperatureSchedule
+from cortexdev.navigation.road import (
+    FRAME_SHAPE,
+    N_TYPES,
+    PATH_POINTS,
+    VIEW_ROWS,
+    WINDOW_ORIGINS,
+    WINDOW_SHAPE,
+    attention_windows,
+)
+from cortexdev.tree import IHDRRegressor, LBIHDRClassifier, LBIHDRRegressor
+
+__all__ = ["HEADING_TREES", "NavigationAgent", "PATH_SCALE", "attended_locations", "road_vector"]
+
+HEADING_TREES = {"lbihdr": LBIHDRRegressor, "ihdr": IHDRRegressor}
+"""The seventh tree's kinds."""
+PATH_SCALE = 10.0
+"""Metres per unit of the path part of the heading tree's input (the path spans about 35 m ahead)."""
+_RANGE = WINDOW_SHAPE[1] / N_TYPES
+_VIEW_SHAPE = (VIEW_ROWS[1] - VIEW_ROWS[0], FRAME_SHAPE[1], 3)
+_N_WINDOWS = len(WINDOW_ORIGINS)
+
+
+def attended_locations(actions) -> np.ndarray:
+    """Attended boundary location (frame column) of boundary types (..., 6): the middle of each range (§2.2)."""
+    x0 = np.array([x for x, _ in WINDOW_ORIGINS], dtype=np.float64)
+    return x0 + _RANGE * (np.asarray(actions, dtype=np.float64) + 0.5)
+
+
+def road_vector(actions, paths) -> np.ndarray:
+    """Input of the heading tree (n, 6 + 20): e centred per window in range widths, then the path / PATH_SCALE."""
+    centre = np.array([x + WINDOW_SHAPE[1] / 2 for x, _ in WINDOW_ORIGINS])
+    e = (attended_locations(actions) - centre) / _RANGE
+    paths = np.asarray(paths, dtype=np.float64)
+    return np.hstack([e, paths.reshape(len(paths), -1) / PATH_SCALE])
+
+
+@register
+class NavigationAgent(BaseEstimator):
+    """Six covert LBIHDR trees with motivational systems and one overt heading tree (Fig. 2.2, §2.6).
+
+    Parameters
+    ----------
+    n_neighbors : int, default 5
+        k of each prototype updating queue: the retrieved states a reward
+        updates (besides the new state of the window itself).
+    merge_threshold : float, default 0.0
+        epsilon of step 4 (window pixels in [0, 1]); 0 keeps every window.
+    heading_tree : {"lbihdr", "ihdr"}, default "lbihdr"
+        The seventh tree.
+    heading_merge_threshold : float, default 0.0
+        epsilon of step 8, in units of the heading tree's input.
+    heading_tolerance : float, default 0.01
+        Radians (about 0.57°): a retrieved heading further than this from the
+        teacher's is wrong, and the teacher imposes his (step 10).
+    capacity : int, default 200
+        Prototypes at which a leaf of any tree matures.
+    n_clusters : int, default 6
+        q of every tree.
+    discount : float, default 0.1
+        gamma of Eq. 2.9.
+    temperature : TemperatureSchedule or None
+        Eq. 2.11; None is ``TemperatureSchedule()``.
+    random_state : int or None
+        Seeds every tree and every motivational system (through one ``SeedSequence``).
+
+    Attributes
+    ----------
+    windows_ : list of 6 LBIHDRClassifier
+        The first-level trees, window order of ``road.WINDOW_ORIGINS``.
+    motivation_ : list of 6 MotivationalSystem
+    heading_ : LBIHDRRegressor or IHDRRegressor
+        The seventh tree (created by the first :meth:`learn_overt`).
+    covert_rewards_ : ndarray of int64 (2,)
+        Positive and negative rewards the teacher gave the covert actions.
+    imposed_ : int
+        Frames where the teacher imposed the heading (step 10).
+    n_frames_seen_ : int
+        Frames through the covert level.
+    """
+
+    def __init__(self, n_neighbors=5, merge_threshold=0.0, heading_tree="lbihdr", heading_merge_threshold=0.0,
+                 heading_tolerance=0.01, capacity=200, n_clusters=6, discount=0.1, temperature=None,
+                 random_state=None):
+        self.n_neighbors = n_neighbors
+        self.merge_threshold = merge_threshold
+        self.heading_tree = heading_tree
+        self.heading_merge_threshold = heading_merge_threshold
+        self.heading_tolerance = heading_tolerance
+        self.capacity = capacity
+        self.n_clusters = n_clusters
+        self.discount = discount
+        self.temperature = temperature
+        self.random_state = random_state
+
+    # -- learning ------------------------------------------------------------------------------------------
+
+    def partial_fit(self, views, paths, boundary_types, headings) -> "NavigationAgent":
+        """Learn recorded frames in order: covert boundary types from rewards, then the heading by supervision.
+
+        Parameters
+        ----------
+        views : array (n, 80, 160, 3) uint8
+            Road views (``collect``'s ``view``).
+        paths : array (n, 10, 2)
+            Desired paths.
+        boundary_types : array of int (n, 6)
+            Ground-truth types 0..4: what the teacher rewards against.
+        headings : array (n,)
+            Teacher headings, radians.
+        """
+        views, paths = self._check_frames(views, paths)
+        boundary_types = _check_types(boundary_types, len(views))
+        headings = _check_headings(headings, len(views))
+        self._check_params()
+        self.learn_covert(views, boundary_types)
+        return self.learn_overt(self.attend(views), paths, headings)
+
+    def fit(self, views, paths, boundary_types, headings) -> "NavigationAgent":
+        """Forget everything learned, then :meth:`partial_fit` (bad input raises first, forgetting nothing)."""
+        views, paths = self._check_frames(views, paths)
+        _check_types(boundary_types, len(views))
+        _check_headings(headings, len(views))
+        self._check_params()
+        for name in [key for key in vars(self) if key.endswith("_")]:
+            delattr(self, name)
+        return self.partial_fit(views, paths, boundary_types, headings)
+
+    def learn_covert(self, views, boundary_types) -> np.ndarray:
+        """Covert behaviour (steps 1-6) on each frame; returns the internal actions taken, (n, 6) int64."""
+        views, _ = self._check_frames(views)
+        boundary_types = _check_types(boundary_types, len(views))
+        self._check_params()
+        if not hasattr(self, "windows_"):
+            self._build_covert()
+        windows = _window_inputs(views)
+        actions = np.empty((len(views), _N_WINDOWS), dtype=np.int64)
+        for i in range(_N_WINDOWS):
+            for t in range(len(views)):
+                actions[t, i] = self._covert_step(i, windows[t, i], int(boundary_types[t, i]))
+            self.motivation_[i].end_episode()
+        self.n_frames_seen_ += len(views)
+        return actions
+
+    def learn_overt(self, actions, paths, headings) -> "NavigationAgent":
+        """Overt behaviour (steps 7-10): the heading tree learns from the covert ``actions`` (n, 6) and paths."""
+        actions = _check_types(actions, None)
+        paths = _check_paths(paths, len(actions))
+        headings = _check_headings(headings, len(actions))
+        self._check_params()
+        inputs = road_vector(actions, paths)
+        if not hasattr(self, "heading_"):
+            seed = int(self._seeds(_N_WINDOWS * 2 + 1)[-1])
+            self.heading_ = HEADING_TREES[self.heading_tree](
+                n_clusters=self.n_clusters, capacity=self.capacity, merge_threshold=self.heading_merge_threshold,
+                random_state=seed)
+            self.imposed_ = 0
+        for x, heading in zip(inputs, headings):
+            x = x[None, :]
+            target = heading
+            if hasattr(self.heading_, "tree_"):
+                retrieved = float(self.heading_.predict(x)[0])
+                if abs(retrieved - heading) <= self.heading_tolerance:
+                    target = retrieved
+                else:
+                    self.imposed_ += 1
+            else:
+                self.imposed_ += 1
+            self.heading_.partial_fit(x, [target])
+        return self
+
+    # -- behaviour -----------------------------------------------------------------------------------------
+
+    def attend(self, views) -> np.ndarray:
+        """Covert behaviour without learning: the largest-Q boundary type of each window's nearest state, (n, 6)."""
+        self._check_fitted("windows_")
+        views, _ = self._check_frames(views)
+        windows = _window_inputs(views)
+        actions = np.empty((len(views), _N_WINDOWS), dtype=np.int64)
+        for i, (tree, motivation) in enumerate(zip(self.windows_, self.motivation_)):
+            ids = tree.kneighbors(windows[:, i], n_neighbors=1, return_distance=False)
+            actions[:, i] = motivation.predict(ids[:, 0])
+        return actions
+
+    def predict(self, views, paths) -> np.ndarray:
+        """Heading (radians, (n,)) of each frame: attend, then retrieve from the heading tree."""
+        self._check_fitted("heading_")
+        views, paths = self._check_frames(views, paths)
+        return self.heading_.predict(road_vector(self.attend(views), paths))
+
+    # -- internals -----------------------------------------------------------------------------------------
+
+    def _covert_step(self, i: int, x: np.ndarray, truth: int) -> int:
+        tree, motivation = self.windows_[i], self.motivation_[i]
+        x = x[None, :]
+        if not hasattr(tree, "tree_"):  # the first window: it becomes state 0, knowing nothing
+            tree.partial_fit(x, [0], classes=np.arange(N_TYPES))
+            queue = np.array([0])
+        else:
+            k = min(self.n_neighbors, tree.n_prototypes_)
+            queue = tree.kneighbors(x, n_neighbors=k, return_distance=False)[0]
+            known = queue[0] < len(getattr(motivation, "ages_", ()))
+            best = int(motivation.predict(queue[:1])[0]) if known else 0
+            before = tree.n_prototypes_
+            tree.partial_fit(x, [best])
+            if tree.n_prototypes_ > before:
+                queue = np.append(queue, tree.n_prototypes_ - 1)
+        motivation.observe_states(queue)
+        action = motivation.act()
+        correct = action == truth
+        motivation.reward(1.0 if correct else -1.0, action)
+        self.covert_rewards_[0 if correct else 1] += 1
+        return action
+
+    def _build_covert(self) -> None:
+        seeds = self._seeds(_N_WINDOWS * 2 + 1)
+        self.windows_ = [
+            LBIHDRClassifier(n_clusters=self.n_clusters, capacity=self.capacity, merge_threshold=self.merge_threshold,
+                             random_state=int(seed))
+            for seed in seeds[:_N_WINDOWS]
+        ]
+        self.motivation_ = [
+            MotivationalSystem(N_TYPES, self.n_neighbors + 1, self.discount, temperature=self.temperature,
+                               random_state=int(seed))
+            for seed in seeds[_N_WINDOWS:2 * _N_WINDOWS]
+        ]
+        self.covert_rewards_ = np.zeros(2, dtype=np.int64)
+        self.n_frames_seen_ = 0
+
+    def _seeds(self, n: int) -> np.ndarray:
+        return np.random.SeedSequence(self.random_state).generate_state(n)
+
+    def _check_params(self) -> None:
+        for name in ("n_neighbors", "capacity", "n_clusters"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        for name in ("merge_threshold", "heading_merge_threshold", "heading_tolerance"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.heading_tree not in HEADING_TREES:
+            raise ValueError(f"heading_tree must be one of {sorted(HEADING_TREES)}, got {self.heading_tree!r}")
+        if hasattr(self, "heading_") and type(self.heading_) is not HEADING_TREES[self.heading_tree]:
+            raise ValueError(f"heading_tree={self.heading_tree!r}, but the heading tree was built as "
+                             f"{type(self.heading_).__name__}")
+        if self.temperature is not None and not isinstance(self.temperature, TemperatureSchedule):
+            raise TypeError(f"temperature must be a TemperatureSchedule or None, got {type(self.temperature).__name__}")
+        if isinstance(self.discount, bool) or not isinstance(self.discount, numbers.Real) or not 0 <= self.discount <= 1:
+            raise ValueError(f"discount must be in [0, 1], got {self.discount!r}")
+        if self.random_state is not None and (isinstance(self.random_state, bool)
+                                              or not isinstance(self.random_state, numbers.Integral)):
+            raise TypeError(f"random_state must be an int or None, got {type(self.random_state).__name__}")
+
+    def _check_fitted(self, attribute: str) -> None:
+        if not hasattr(self, attribute):
+            raise ValueError("the agent has learned nothing yet; call partial_fit() first")
+
+    @staticmethod
+    def _check_frames(views, paths=None):
+        views = np.asarray(views)
+        if views.ndim != 4 or views.shape[1:] != _VIEW_SHAPE or not len(views):
+            raise ValueError(f"views must be a non-empty (n, 80, 160, 3) array of road views, got shape {views.shape}")
+        if views.dtype != np.uint8:
+            raise ValueError(f"views must be uint8 pixels as RoadEnv gives them, got dtype {views.dtype}")
+        return views, None if paths is None else _check_paths(paths, len(views))
+
+
+def _window_inputs(views: np.ndarray) -> np.ndarray:
+    """The six windows of each view flattened and scaled to [0, 1], (n, 6, 4800)."""
+    windows = attention_windows(views)
+    return windows.reshape(len(views), _N_WINDOWS, -1).astype(np.float64) / 255.0
+
+
+def _check_paths(paths, n: int) -> np.ndarray:
+    paths = np.asarray(paths, dtype=np.float64)
+    if paths.shape != (n, PATH_POINTS, 2):
+        raise ValueError(f"paths must have shape ({n}, {PATH_POINTS}, 2), one per frame, got {paths.shape}")
+    if not np.isfinite(paths).all():
+        raise ValueError("paths contain NaN or infinite values")
+    return paths
+
+
+def _check_types(types, n: int | None) -> np.ndarray:
+    types = np.asarray(types)
+    expected = (len(types) if n is None else n, _N_WINDOWS)
+    if types.shape != expected or not len(types):
+        raise ValueError(f"boundary types must have shape {expected}, one per frame and window, got {types.shape}")
+    if types.dtype.kind not in "iu":
+        raise ValueError(f"boundary types must be integers 0..{N_TYPES - 1}, got dtype {types.dtype}")
+    if types.min() < 0 or types.max() >= N_TYPES:
+        raise ValueError(f"boundary types must be in 0..{N_TYPES - 1}, got values {types.min()}..{types.max()}")
+    return types.astype(np.int64)
+
+
+def _check_headings(headings, n: int) -> np.ndarray:
+    headings = np.asarray(headings, dtype=np.float64)
+    if headings.shape != (n,):
+        raise ValueError(f"headings must have shape ({n},), one per frame, got {headings.shape}")
+    if not np.isfinite(headings).all():
+        raise ValueError("headings contain NaN or infinite values")
+    return headings

@@ -1,0 +1,167 @@
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium")
+pytest.importorskip("Box2D")
+pytest.importorskip("pygame")
+
+from safetensors import safe_open  # noqa: E402
+from typer.testing import CliRunner  # noqa: E402
+
+from cortexdev import io  # noqa: E402
+from cortexdev.cli import app  # noqa: E402
+from cortexdev.experiments import navigation as experiment  # noqa: E402
+from cortexdev.navigation.agent import NavigationAgent, road_vector  # noqa: E402
+from cortexdev.navigation.collect import Config, collect, load_recording  # noqa: E402
+from cortexdev.tree import IHDRRegressor, LBIHDRRegressor  # noqa: E402
+
+
+def _rms_deg(predicted, truth):
+    return float(np.degrees(np.sqrt(np.mean((predicted - truth) ** 2))))
+
+
+@pytest.fixture(scope="module")
+def tracks(tmp_path_factory):
+    """Two noisy teacher drives of 200 steps."""
+    out = tmp_path_factory.mktemp("agent_recordings")
+    collect(Config(n_tracks=2, n_steps=200, seed=3), out)
+    return [load_recording(out / f"track_{i:03d}.npz") for i in range(2)]
+
+
+def _snapshot(model, path):
+    """Everything io.save writes of ``model``: metadata and tensors (the file's key order is not fixed)."""
+    io.save(model, path)
+    with safe_open(path, "np") as f:
+        return f.metadata(), {name: f.get_tensor(name) for name in f.keys()}
+
+
+def _fit(track, **params):
+    agent = NavigationAgent(random_state=0, **params)
+    return agent.partial_fit(track["view"], track["path"], track["boundary_type"], track["heading"])
+
+
+@pytest.fixture(scope="module")
+def agent(tracks):
+    return _fit(tracks[0])
+
+
+def test_agent_learns_boundary_types_above_chance_on_an_unseen_track(agent, tracks):
+    test = tracks[1]
+    truth = test["boundary_type"]
+    accuracy = np.mean(agent.attend(test["view"]) == truth)
+    majority = max(np.mean(truth == k) for k in range(5))
+    assert accuracy > max(majority, 0.2) + 0.03, (accuracy, majority)
+    positive, negative = agent.covert_rewards_
+    assert positive + negative == 6 * len(tracks[0]["heading"])
+    assert [len(m.ages_) for m in agent.motivation_] == [t.n_prototypes_ for t in agent.windows_]
+
+
+def test_heading_error_decreases_with_training(tracks):
+    frames = {key: np.concatenate([t[key] for t in tracks]) for key in ("view", "path", "boundary_type", "heading")}
+    held = np.arange(len(frames["heading"])) % 6 == 5
+    train = {key: value[~held] for key, value in frames.items()}
+    agent = NavigationAgent(random_state=1)
+    errors = []
+    for chunk in np.array_split(np.arange(len(train["heading"])), 3):
+        agent.partial_fit(*(train[key][chunk] for key in ("view", "path", "boundary_type", "heading")))
+        errors.append(_rms_deg(agent.predict(frames["view"][held], frames["path"][held]), frames["heading"][held]))
+    assert errors[-1] < errors[0], errors
+    assert errors[-1] < np.degrees(frames["heading"][held].std()), errors  # better than the mean heading
+
+
+def test_lbihdr_and_ihdr_heading_trees_share_the_covert_level(tracks):
+    config = experiment.Config(n_tracks=2, n_test_tracks=1)
+    train, test = experiment._split(tracks, "one_in_six", config)
+    agents = experiment.train_agents(train, config)
+    assert isinstance(agents["LBIHDR"].heading_, LBIHDRRegressor)
+    assert isinstance(agents["IHDR"].heading_, IHDRRegressor)
+    views = np.concatenate([t["view"] for t in test])
+    paths = np.concatenate([t["path"] for t in test])
+    headings = np.concatenate([t["heading"] for t in test])
+    np.testing.assert_array_equal(agents["LBIHDR"].attend(views), agents["IHDR"].attend(views))
+    errors = {name: _rms_deg(a.predict(views, paths), headings) for name, a in agents.items()}
+    # Which tree wins differs with the data (see the experiment's report); both must beat the mean heading.
+    assert all(0 < e < np.degrees(headings.std()) for e in errors.values()), errors
+
+
+def test_save_load_gives_identical_predictions_and_learning(agent, tracks, tmp_path):
+    path = tmp_path / "agent.safetensors"
+    io.save(agent, path)
+    loaded = io.load(path)
+    test = tracks[1]
+    np.testing.assert_array_equal(loaded.predict(test["view"], test["path"]), agent.predict(test["view"], test["path"]))
+    more = slice(0, 20)
+    args = [test[key][more] for key in ("view", "path", "boundary_type", "heading")]
+    copy = io.load(path)
+    copy.partial_fit(*args)
+    loaded.partial_fit(*args)
+    np.testing.assert_array_equal(copy.predict(test["view"], test["path"]), loaded.predict(test["view"], test["path"]))
+
+
+def test_equal_seeds_give_equal_agents(tracks):
+    short = {key: value[:30] for key, value in tracks[0].items() if key != "track_seed"}
+    a, b = _fit(short), _fit(short)
+    np.testing.assert_array_equal(a.predict(short["view"], short["path"]), b.predict(short["view"], short["path"]))
+    np.testing.assert_array_equal(a.motivation_[0].q_values_, b.motivation_[0].q_values_)
+
+
+def test_bad_input_raises_and_leaves_the_agent_unchanged(agent, tracks, tmp_path):
+    test = tracks[1]
+    metadata, tensors = _snapshot(agent, tmp_path / "before.safetensors")
+    view, path, types, heading = (test[key][:5] for key in ("view", "path", "boundary_type", "heading"))
+    bad_types = types.copy()
+    bad_types[-1, 0] = 5
+    cases = [
+        (view[:, :40], path, types, heading),
+        (view.astype(np.float32), path, types, heading),
+        (view, path[:4], types, heading),
+        (view, path, bad_types, heading),
+        (view, path, types, np.full(5, np.nan)),
+    ]
+    for case in cases:
+        with pytest.raises(ValueError):
+            agent.partial_fit(*case)
+        with pytest.raises(ValueError):
+            agent.fit(*case)
+    with pytest.raises(ValueError, match="heading_tree"):
+        NavigationAgent(heading_tree="cart").partial_fit(view, path, types, heading)
+    with pytest.raises(ValueError, match="learned nothing"):
+        NavigationAgent().predict(view, path)
+    metadata_after, tensors_after = _snapshot(agent, tmp_path / "after.safetensors")
+    assert metadata_after == metadata
+    assert tensors_after.keys() == tensors.keys()
+    for name, value in tensors.items():
+        np.testing.assert_array_equal(tensors_after[name], value)
+
+
+def test_road_vector_centres_the_attended_locations():
+    x = road_vector(np.full((1, 6), 2), np.zeros((1, 10, 2)))
+    np.testing.assert_allclose(x, 0.0)
+    assert road_vector(np.array([[0, 4, 2, 2, 2, 2]]), np.zeros((1, 10, 2)))[0, :2].tolist() == [-2.0, 2.0]
+
+
+def test_cli_table_and_drive_end_to_end(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "table"
+    result = runner.invoke(app, ["navigation", "table", "--out", str(out), "--tracks", "2", "--steps", "30",
+                                 "--test-tracks", "1", "--seed", "2"])
+    assert result.exit_code == 0, result.output
+    metrics = json.loads((out / "metrics.json").read_text())
+    for protocol in experiment.PROTOCOLS:
+        methods = metrics["table_2_1"][protocol]["methods"]
+        assert np.isfinite(methods["LBIHDR"]["rms_deg"]) and np.isfinite(methods["IHDR"]["rms_deg"])
+        assert "linear (ridge)" in methods and "CNN (ALVINN-style)" in methods
+    assert metrics["convergence"]["speedup"] >= 3
+    assert {"report.md", "table_2_1.png", "convergence.png", "held_out_headings.png", "agent.safetensors"} <= {
+        p.name for p in out.iterdir()}
+    assert "Table 2.1" in (out / "report.md").read_text()
+    assert isinstance(io.load(out / "agent.safetensors"), NavigationAgent)
+
+    out = tmp_path / "drive"
+    result = runner.invoke(app, ["navigation", "drive", "--out", str(out), "--tracks", "2", "--steps", "20",
+                                 "--drive-tracks", "1", "--drive-steps", "15"])
+    assert result.exit_code == 0, result.output
+    closed = json.loads((out / "metrics.json").read_text())["closed_loop"]
+    assert closed["agent"]["drives"][0]["steps"] == 15 and 0 <= closed["teacher"]["mean_tiles_fraction"] <= 1
