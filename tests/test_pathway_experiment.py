@@ -5,8 +5,8 @@ import pytest
 from typer.testing import CliRunner
 
 from cortexdev.cli import app
-from cortexdev.experiments.pathway import correlation_summary, sequential_folds, shuffled_folds
-from cortexdev.pathway.scenes import RadarNoise, SceneConfig, simulate
+from cortexdev.experiments.pathway import Config, correlation_diagnostics, correlation_summary, report, run, sequential_folds, shuffled_folds
+from cortexdev.pathway.scenes import CLASS_SETS, GARMENT_CLASSES, TWO_CLASSES, RadarNoise, SceneConfig, class_set_scene, simulate
 
 
 @pytest.fixture(scope="module")
@@ -65,6 +65,31 @@ def test_correlation_summary_separates_within_and_cross():
     X = prototypes[sequence] + 0.05 * rng.random((20, 50))
     summary = correlation_summary(X, sequence)
     assert summary["within_object"] > 0.9 and abs(summary["cross_object"]) < 0.5
+    assert summary["separation"] > 1.0 and summary["cosine_within_object"] > summary["cosine_cross_object"]
+
+
+def test_class_sets_are_named_and_default_is_narrow():
+    assert SceneConfig().classes == TWO_CLASSES == CLASS_SETS["narrow"][0]
+    assert Config().class_set == "narrow" and "garments" in Config().compare_class_sets
+    garments = class_set_scene("garments")
+    assert garments.classes == GARMENT_CLASSES and sorted(garments.classes[1][1]) == [0, 1, 2, 3, 4, 6, 8]
+    ten = class_set_scene("ten", SceneConfig(seed=4))
+    assert len(ten.classes) == 10 and ten.class_fractions is None and ten.seed == 4
+    with pytest.raises(ValueError, match="class set"):
+        class_set_scene("wide")
+    with pytest.raises(ValueError, match="class set"):
+        run(Config(compare_class_sets=("wide",)))
+
+
+def test_correlation_diagnostics_find_silent_columns():
+    rng = np.random.default_rng(0)
+    windows = np.full((6, 4), 0.5)
+    windows[:, :2] = rng.random((6, 2))
+    codes = np.zeros((6, 4 * 3))
+    codes[:, :6] = rng.random((6, 6))  # columns 2 and 3 silent everywhere
+    g = correlation_diagnostics(windows, codes, np.repeat(np.arange(3), 2), n_columns=4)
+    assert g["mean_silent_columns"] == pytest.approx(2.0) and g["code_fraction_negative"] == 0.0
+    assert g["pixel_fraction_grey_padding"] == pytest.approx(0.5) and g["n_windows_without_padding"] == 0
 
 
 def test_pathway_command_end_to_end(tmp_path):
@@ -74,6 +99,7 @@ def test_pathway_command_end_to_end(tmp_path):
         [
             "pathway", "--out", str(out), "--n-filter-samples", "20000", "--n-filter-neurons", "80", "--n-filters", "64",
             "--environments", "4", "--sequences", "3", "--continual-sequences", "2", "--grid", "5", "--folds", "3",
+            "--compare-class-sets", "garments,ten",
         ],
     )  # fmt: skip
     assert result.exit_code == 0, result.output
@@ -88,4 +114,12 @@ def test_pathway_command_end_to_end(tmp_path):
     assert m["fig_4_7"]["pixel"]["within_object"] > m["fig_4_7"]["pixel"]["cross_object"]
     for png in ("fig_4_7_correlation.png", "fig_4_10_learning.png", "fig_4_11_cv.png", "scenes.png"):
         assert (out / png).stat().st_size > 1000
-    assert "dissertation" in (out / "report.md").read_text()
+    text = (out / "report.md").read_text()
+    assert "dissertation" in text and "chosen *after* a pilot" in text and "silent" in text
+    assert set(m["class_sets"]) == {"narrow", "garments", "ten"} and m["class_set"] == "narrow"
+    assert m["class_sets"]["garments"]["data"]["class_labels"]["other object"] == [0, 1, 2, 3, 4, 6, 8]
+    assert m["class_sets"]["narrow"]["table_4_3"] == m["table_4_3"]
+    assert len(m["class_sets"]["ten"]["data"]["class_counts"]) == 10
+    assert {"knn", "sgd_svm", "pathway"} <= {k for k, v in m["class_sets"]["ten"]["table_4_3"].items() if v.get("status") == "ok"}
+    assert "Ten classes" in text
+    assert "separation" in m["fig_4_7"]["sparse"] and "diagnostics" in m["fig_4_7"]

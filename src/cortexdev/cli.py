@@ -159,16 +159,30 @@ def pathway(
     continual_sequences: int = typer.Option(6, min=1, help="Sequences per environment of the three-class continual set."),
     grid: int = typer.Option(15, min=1, help="Side of the layer-2 grid (15: 225 neurons)."),
     folds: int = typer.Option(10, min=2, help="Folds of the cross-validation and the true-disjoint test."),
+    class_set: str = typer.Option(
+        "narrow", help="Class set of every evaluation: narrow (default; footwear vs trousers and dresses, chosen after a pilot on garments), garments (footwear vs the seven garment and bag classes), ten (the ten Fashion-MNIST classes)."
+    ),
+    compare_class_sets: str = typer.Option(
+        "garments", help="Comma-separated further class sets on which Table 4.3 is run too (e.g. garments,ten); empty for none."
+    ),
+    frame_interval: float = typer.Option(0.5, min=0.01, help="Seconds between the frames of a sequence (the pilot used 0.2)."),
     seed: int = typer.Option(0, help="Random seed."),
 ) -> None:
     """The in-place sensorimotor pathway (chapter 4): Table 4.3, Figs. 4.7, 4.10, 4.11, ablations, continual learning."""
     from dataclasses import replace
 
     from cortexdev.experiments import pathway as experiment
+    from cortexdev.pathway.scenes import CLASS_SETS
 
+    others = tuple(name.strip() for name in compare_class_sets.split(",") if name.strip())
+    for name in (class_set, *others):
+        if name not in CLASS_SETS:
+            raise typer.BadParameter(f"unknown class set {name!r}; choose from {', '.join(CLASS_SETS)}")
     base = experiment.Config()
     config = experiment.Config(
-        scene=replace(base.scene, n_environments=environments, sequences_per_environment=sequences, seed=seed),
+        scene=replace(base.scene, n_environments=environments, sequences_per_environment=sequences, frame_interval=frame_interval, seed=seed),
+        class_set=class_set,
+        compare_class_sets=others,
         n_filter_samples=n_filter_samples,
         n_filter_neurons=n_filter_neurons,
         n_filters=n_filters,
@@ -177,7 +191,7 @@ def pathway(
         continual_sequences_per_environment=continual_sequences,
         seed=seed,
     )
-    steps = 14
+    steps = 14 + 4 * len([name for name in others if name != class_set])
     with _progress() as progress:
         task = progress.add_task("sensorimotor pathway", total=steps)
         result = experiment.run(config, progress=lambda step: progress.update(task, advance=1, description=step))
@@ -197,6 +211,12 @@ def pathway(
             f"{row['train_ms']:.3f}", f"{row['test_ms']:.3f}", f"{row['storage']:.0f}",
         )  # fmt: skip
     console.print(table)
+    for name, entry in m["class_sets"].items():
+        rows = entry["table_4_3"]
+        console.print(
+            f"class set {name}: "
+            + ", ".join(f"{method} {100 * row['accuracy_mean']:.1f} %" for method, row in rows.items() if row.get("status") == "ok")
+        )
     console.print(
         f"top-down on/off {100 * m['top_down']['on']:.1f} / {100 * m['top_down']['off']:.1f} %, "
         f"sparse coding on/off {100 * m['sparse_coding']['on']:.1f} / {100 * m['sparse_coding']['off']:.1f} %"

@@ -17,6 +17,11 @@ Evaluations:
   1-NN (L1), an incremental linear SVM (``SGDClassifier(loss="hinge")``, one
   ``partial_fit`` pass in time order), IHDR (``cortexdev.tree``, when it is
   there) and the pathway; baselines see pixels (3136), as in the dissertation.
+- Table 4.3 again on other class sets (``Config.compare_class_sets``), with
+  the same filters and scene parameters: "garments" (footwear against the
+  seven garment and bag classes, the pilot's set, on which the default
+  "narrow" set was chosen afterwards) and "ten" (the ten Fashion-MNIST
+  classes).
 - Ablations on the same folds: top-down on/off, sparse coding on/off.
 - Continual learning: train two classes, then only a third; the first two
   classes' accuracy before and after, for the pathway and the SGD baseline.
@@ -26,6 +31,7 @@ from __future__ import annotations
 
 import json
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -35,7 +41,7 @@ import numpy as np
 from cortexdev.data import natural_images
 from cortexdev.pathway.filters import develop_filters
 from cortexdev.pathway.network import SensorimotorPathway
-from cortexdev.pathway.scenes import TEN_CLASSES, SceneConfig, WindowSet, simulate
+from cortexdev.pathway.scenes import CLASS_SETS, TEN_CLASSES, SceneConfig, WindowSet, class_set_scene, simulate
 from cortexdev.pathway.sparse import SparseCoder
 
 __all__ = ["Config", "Result", "DISSERTATION", "run", "write", "sequential_folds", "shuffled_folds", "correlation_summary"]
@@ -62,6 +68,13 @@ class Config:
 
     scene: SceneConfig = field(default_factory=SceneConfig)
     """The two-class window set (about 1 330 windows, 70 : 30, 10 environments)."""
+    class_set: str | None = "narrow"
+    """Named class set of :data:`cortexdev.pathway.scenes.CLASS_SETS` for every evaluation; it replaces
+    ``scene.classes`` and ``scene.class_fractions`` (None keeps the scene's own). "narrow" (footwear
+    against trousers and dresses) was chosen after a pilot on "garments", in which 1-NN won."""
+    compare_class_sets: tuple = ("garments",)
+    """Further class sets on which Table 4.3 (all four methods) is run too, same filters and scene
+    parameters; "ten" adds the ten-class run. The report shows them beside the main set."""
     n_filter_samples: int = 1_500_000
     """Whitened patches for V1 filter development (§4.5.1)."""
     n_filter_neurons: int = 512
@@ -121,11 +134,67 @@ def shuffled_folds(n: int, n_folds: int, rng: np.random.Generator) -> list[np.nd
 
 
 def correlation_summary(features: np.ndarray, sequence: np.ndarray) -> dict:
-    """Correlation matrix of samples and its mean within-object (same sequence, off-diagonal) and cross-object parts."""
+    """Correlation matrix of samples and its mean within-object (same sequence, off-diagonal) and cross-object parts.
+
+    The correlation is Pearson's between samples (``np.corrcoef`` of the rows:
+    each vector centred on its own mean). Also returned: the uncentred cosine
+    means, and ``separation``, d' = (mean within - mean cross) / sqrt((var within +
+    var cross) / 2), which asks the question the figure is for (are windows of
+    one object more alike than windows of different objects?) without being
+    moved by a shift or a scaling of every correlation.
+    """
+    features = np.asarray(features, dtype=np.float64)
     C = np.corrcoef(features)
     same = sequence[:, None] == sequence[None, :]
     off = ~np.eye(len(C), dtype=bool)
-    return {"matrix": C, "within_object": float(C[same & off].mean()), "cross_object": float(C[~same].mean())}
+    within, cross = C[same & off], C[~same]
+    unit = features / np.maximum(np.linalg.norm(features, axis=1, keepdims=True), np.finfo(float).tiny)
+    cosine = unit @ unit.T
+    return {
+        "matrix": C,
+        "within_object": float(within.mean()),
+        "cross_object": float(cross.mean()),
+        "separation": float((within.mean() - cross.mean()) / np.sqrt((within.var() + cross.var()) / 2)),
+        "cosine_within_object": float(cosine[same & off].mean()),
+        "cosine_cross_object": float(cosine[~same].mean()),
+    }
+
+
+def correlation_diagnostics(windows: np.ndarray, codes: np.ndarray, sequence: np.ndarray, n_columns: int, grey: float = 0.5) -> dict:
+    """Why the sparse code's cross-object correlation is what it is (Fig. 4.7).
+
+    Top-k keeps the largest cosines, so a code is non-negative and its silent
+    columns (receptive fields on the uniform grey padding of a small window,
+    §4.4) are exact zeros, below the code's mean: two windows that share silent
+    columns correlate whatever their objects. In pixels the same padding is grey,
+    close to a window's mean, and adds almost nothing. The controls swap this:
+    pixels with the padding set to 0, codes with silent columns set to the mean
+    of the code's active part.
+    """
+    n = len(codes)
+    by_column = codes.reshape(n, n_columns, -1)
+    active = by_column.any(axis=2)
+    filled = by_column.copy()
+    for i in range(n):
+        if active[i].any() and not active[i].all():
+            filled[i][~active[i]] = by_column[i][active[i]].mean()
+    padding = np.isclose(windows, grey, atol=1e-12)
+    zeroed = correlation_summary(np.where(padding, 0.0, windows), sequence)
+    refilled = correlation_summary(filled.reshape(n, -1), sequence)
+    full = active.all(axis=1)
+    out = {
+        "code_fraction_negative": float(np.mean(codes < 0)),
+        "code_fraction_nonzero": float(np.mean(codes != 0)),
+        "mean_silent_columns": float(np.mean(~active, axis=0).sum()),
+        "pixel_fraction_grey_padding": float(padding.mean()),
+        "pixel_padding_zeroed": {k: zeroed[k] for k in ("within_object", "cross_object", "separation")},
+        "sparse_silent_filled": {k: refilled[k] for k in ("within_object", "cross_object", "separation")},
+        "n_windows_without_padding": int(full.sum()),
+    }
+    if full.sum() >= 4 and len(np.unique(sequence[full])) >= 2:
+        a, b = correlation_summary(windows[full], sequence[full]), correlation_summary(codes[full], sequence[full])
+        out["without_padding"] = {"pixel": {k: a[k] for k in ("within_object", "cross_object", "separation")}, "sparse": {k: b[k] for k in ("within_object", "cross_object", "separation")}}
+    return out
 
 
 # ---------------------------------------------------------------- models
@@ -190,12 +259,15 @@ def evaluate(make: Callable, name: str, X, y, folds, n_classes: int) -> dict:
         np.add.at(confusion, (y[test], predicted), 1)
         storage.append(_storage(model, len(train)))
     per_class = np.array(per_class)
+    with warnings.catch_warnings():  # a class absent from every test fold (a tiny set) is NaN, said so
+        warnings.simplefilter("ignore", RuntimeWarning)
+        per_class_mean, per_class_std = np.nanmean(per_class, axis=0), np.nanstd(per_class, axis=0)
     return {
         "accuracy_mean": float(np.mean(accuracy)),
         "accuracy_std": float(np.std(accuracy)),
         "accuracy_folds": accuracy,
-        "per_class_mean": np.nanmean(per_class, axis=0).tolist(),
-        "per_class_std": np.nanstd(per_class, axis=0).tolist(),
+        "per_class_mean": per_class_mean.tolist(),
+        "per_class_std": per_class_std.tolist(),
         "per_class_folds": per_class.tolist(),
         "confusion": confusion.tolist(),
         "train_ms": float(np.mean(train_ms)),
@@ -271,54 +343,9 @@ def continual(coder, config: Config, progress) -> dict:
     return out
 
 
-def run(config: Config = Config(), progress: Callable[[str], None] | None = None) -> Result:
-    """Every chapter-4 evaluation on one simulated data set."""
-    progress = progress or (lambda step: None)
-    rng = np.random.default_rng(config.seed)
-    start = time.perf_counter()
-    bank, _ = develop_filters(
-        natural_images("train"),
-        n_neurons=config.n_filter_neurons,
-        n_samples=config.n_filter_samples,
-        n_keep=config.n_filters,
-        random_state=config.seed,
-    )
-    k = min(config.sparse_k, len(bank.weights_)) if len(bank.weights_) >= config.n_filters else max(1, round(config.sparse_k * len(bank.weights_) / config.n_filters))
-    coder = SparseCoder(bank, k=k)
-    progress("V1 filters")
-    data = simulate(config.scene)
+def table_4_3(coder, config: Config, data: WindowSet, progress, label: str = "") -> dict:
+    """Table 4.3 on one window set: the four methods on the true-disjoint (sequential, sequence-whole) folds."""
     X, y, names = data.X, data.labels, data.class_names
-    progress("scenes")
-    m: dict = {
-        "data": {
-            "n_windows": len(y),
-            "class_counts": {name: int(np.sum(y == i)) for i, name in enumerate(names)},
-            "n_sequences": int(data.sequence.max() + 1),
-            "n_environments": int(data.environment.max() + 1),
-            "n_filters": int(len(bank.weights_)),
-            "sparse_k": k,
-            "code_length": coder.n_features_out,
-        }
-    }
-    figures: dict = {}
-
-    first = np.arange(min(config.n_correlation_windows, len(y)))
-    pixel = correlation_summary(X[first], data.sequence[first])
-    sparse = correlation_summary(coder.transform(X[first]), data.sequence[first])
-    figures["fig_4_7"] = (pixel.pop("matrix"), sparse.pop("matrix"))
-    m["fig_4_7"] = {"pixel": pixel, "sparse": sparse, "n_windows": len(first)}
-    progress("Fig. 4.7 correlations")
-
-    m["fig_4_10"] = learning_curve(coder, config, X, y, rng)
-    progress("Fig. 4.10 learning curve")
-
-    folds = shuffled_folds(len(y), config.n_folds, rng)
-    m["cv10"] = {}
-    for key, sparse_coding in (("sparse", True), ("raw", False)):
-        result = evaluate(lambda: _make("pathway", coder, config, sparse_coding=sparse_coding), "pathway", X, y, folds, len(names))
-        m["cv10"][key] = _rates(result, names)
-        progress(f"Fig. 4.11 cross-validation ({key})")
-
     disjoint = sequential_folds(data.sequence, config.n_folds)
     table = {}
     ihdr_class, ihdr_reason = _ihdr()
@@ -336,9 +363,99 @@ def run(config: Config = Config(), progress: Callable[[str], None] | None = None
         result["per_class"] = dict(zip(names, result["per_class_mean"]))
         result["status"] = "ok"
         table[name] = result
-        progress(f"Table 4.3: {name}")
-    m["table_4_3"] = table
-    m["fold_sizes"] = [len(f) for f in disjoint]
+        progress(f"Table 4.3{label}: {name}")
+    return {"table_4_3": table, "fold_sizes": [len(f) for f in disjoint]}
+
+
+def _data_summary(data: WindowSet) -> dict:
+    y = data.labels
+    return {
+        "n_windows": len(y),
+        "class_counts": {name: int(np.sum(y == i)) for i, name in enumerate(data.class_names)},
+        "n_sequences": int(data.sequence.max() + 1),
+        "n_environments": int(data.environment.max() + 1),
+    }
+
+
+def _scene(config: Config, class_set: str | None) -> SceneConfig:
+    return config.scene if class_set is None else class_set_scene(class_set, config.scene)
+
+
+def run(config: Config = Config(), progress: Callable[[str], None] | None = None) -> Result:
+    """Every chapter-4 evaluation on one simulated data set, and Table 4.3 on the comparison class sets."""
+    progress = progress or (lambda step: None)
+    for name in (config.class_set, *config.compare_class_sets):
+        if name is not None and name not in CLASS_SETS:
+            raise ValueError(f"unknown class set {name!r}; choose one of {sorted(CLASS_SETS)}")
+    rng = np.random.default_rng(config.seed)
+    start = time.perf_counter()
+    bank, _ = develop_filters(
+        natural_images("train"),
+        n_neurons=config.n_filter_neurons,
+        n_samples=config.n_filter_samples,
+        n_keep=config.n_filters,
+        random_state=config.seed,
+    )
+    k = min(config.sparse_k, len(bank.weights_)) if len(bank.weights_) >= config.n_filters else max(1, round(config.sparse_k * len(bank.weights_) / config.n_filters))
+    coder = SparseCoder(bank, k=k)
+    progress("V1 filters")
+    scene = _scene(config, config.class_set)
+    data = simulate(scene)
+    X, y, names = data.X, data.labels, data.class_names
+    progress("scenes")
+    m: dict = {
+        "class_set": config.class_set,
+        "data": {
+            "n_windows": len(y),
+            "class_counts": {name: int(np.sum(y == i)) for i, name in enumerate(names)},
+            "class_labels": {name: list(labels) for name, labels in scene.classes},
+            "n_sequences": int(data.sequence.max() + 1),
+            "n_environments": int(data.environment.max() + 1),
+            "n_filters": int(len(bank.weights_)),
+            "sparse_k": k,
+            "code_length": coder.n_features_out,
+        }
+    }
+    figures: dict = {}
+
+    first = np.arange(min(config.n_correlation_windows, len(y)))
+    codes = coder.transform(X[first])
+    pixel = correlation_summary(X[first], data.sequence[first])
+    sparse = correlation_summary(codes, data.sequence[first])
+    figures["fig_4_7"] = (pixel.pop("matrix"), sparse.pop("matrix"))
+    m["fig_4_7"] = {
+        "pixel": pixel,
+        "sparse": sparse,
+        "n_windows": len(first),
+        "n_columns": coder.n_columns,
+        "diagnostics": correlation_diagnostics(X[first], codes, data.sequence[first], coder.n_columns),
+    }
+    progress("Fig. 4.7 correlations")
+
+    m["fig_4_10"] = learning_curve(coder, config, X, y, rng)
+    progress("Fig. 4.10 learning curve")
+
+    folds = shuffled_folds(len(y), config.n_folds, rng)
+    m["cv10"] = {}
+    for key, sparse_coding in (("sparse", True), ("raw", False)):
+        result = evaluate(lambda: _make("pathway", coder, config, sparse_coding=sparse_coding), "pathway", X, y, folds, len(names))
+        m["cv10"][key] = _rates(result, names)
+        progress(f"Fig. 4.11 cross-validation ({key})")
+
+    disjoint = sequential_folds(data.sequence, config.n_folds)
+    main = table_4_3(coder, config, data, progress)
+    table = m["table_4_3"] = main["table_4_3"]
+    m["fold_sizes"] = main["fold_sizes"]
+    main_key = config.class_set or "scene"
+    m["class_sets"] = {main_key: {"data": {k: v for k, v in m["data"].items() if k in ("n_windows", "class_counts", "class_labels", "n_sequences", "n_environments")}, **main}}
+    for other in config.compare_class_sets:
+        if other == main_key:
+            continue
+        other_scene = _scene(config, other)
+        other_data = simulate(other_scene)
+        summary = _data_summary(other_data)
+        summary["class_labels"] = {name: list(labels) for name, labels in other_scene.classes}
+        m["class_sets"][other] = {"data": summary, **table_4_3(coder, config, other_data, progress, f" ({other})")}
 
     off = evaluate(lambda: _make("pathway", coder, config, top_down=False), "pathway", X, y, disjoint, len(names))
     m["top_down"] = {"on": table["pathway"]["accuracy_mean"], "off": off["accuracy_mean"], "on_std": table["pathway"]["accuracy_std"], "off_std": off["accuracy_std"]}
@@ -439,12 +556,151 @@ def _pm(mean, std, scale=100.0, digits=1) -> str:
     return f"{scale * mean:.{digits}f} ± {scale * std:.{digits}f}"
 
 
+_METHODS = {"knn": "K-NN (k=1, L1)", "sgd_svm": "incremental linear SVM (SGD hinge)", "ihdr": "IHDR", "pathway": "pathway (this work)"}
+_CLASS_SET_TEXT = {
+    "narrow": "footwear vs trousers and dresses (default)",
+    "garments": "footwear vs the seven garment and bag classes (the pilot's set)",
+    "ten": "the ten Fashion-MNIST classes, uniform",
+}
+PILOT = {"class_set": "garments", "frame_interval": 0.2, "knn": 0.741, "pathway": 0.730}
+"""The pilot run before the default class set was fixed (numbers as recorded then, not rerun here)."""
+
+
+def _class_text(data: dict) -> str:
+    from cortexdev.data import FASHION_MNIST_CLASSES
+
+    labels = data.get("class_labels")
+    if not labels:
+        return ", ".join(data["class_counts"])
+    return "; ".join(f'"{name}" = {", ".join(FASHION_MNIST_CLASSES[i] for i in ids)}' for name, ids in labels.items())
+
+
+def _class_sets_section(m: dict) -> str:
+    sets = m.get("class_sets", {})
+    if len(sets) < 2 and "garments" not in sets:
+        return ""
+    keys = list(sets)
+    header = "| method | " + " | ".join(f"{k} (%)" for k in keys) + " |"
+    lines = [header, "|---|" + "---|" * len(keys)]
+    for method, label in _METHODS.items():
+        cells = []
+        for k in keys:
+            r = sets[k]["table_4_3"].get(method, {})
+            cells.append(_pm(r["accuracy_mean"], r["accuracy_std"]) if r.get("status") == "ok" else str(r.get("status", "not run"))[:40])
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    data_lines = []
+    for k in keys:
+        d = sets[k]["data"]
+        counts = ", ".join(f"{v} {name}" for name, v in d["class_counts"].items())
+        data_lines.append(f"- **{k}**, {_CLASS_SET_TEXT.get(k, 'custom')}: {d['n_windows']} windows in {d['n_sequences']} sequences ({counts}).")
+    per_class = []
+    for k in keys:
+        t = sets[k]["table_4_3"]
+        names = list(sets[k]["data"]["class_counts"])
+        if len(names) <= 2:
+            continue
+        per_class.append(f"\nPer-class accuracy (%) on **{k}**, true-disjoint folds:\n")
+        per_class.append("| method | " + " | ".join(names) + " |")
+        per_class.append("|---|" + "---|" * len(names))
+        for method, label in _METHODS.items():
+            r = t.get(method, {})
+            if r.get("status") == "ok":
+                per_class.append(f"| {label} | " + " | ".join(f"{100 * v:.1f}" for v in r["per_class_mean"]) + " |")
+    sentence = ""
+    if "garments" in sets and "narrow" in sets:
+        g, n = sets["garments"]["table_4_3"], sets["narrow"]["table_4_3"]
+        gap_g = 100 * (g["pathway"]["accuracy_mean"] - g["knn"]["accuracy_mean"])
+        gap_n = 100 * (n["pathway"]["accuracy_mean"] - n["knn"]["accuracy_mean"])
+        sentence = (
+            f"The default \"other object\" set (narrow: trousers and dresses) was chosen *after* a pilot in which, "
+            f"with the seven garment and bag classes as \"other object\" and {PILOT['frame_interval']} s between frames, "
+            f"1-NN beat the pathway ({100 * PILOT['knn']:.1f} % against {100 * PILOT['pathway']:.1f} %). "
+            f"In this run, on the pilot's garment set (at this run's {m['config']['scene']['frame_interval']} s between frames), "
+            f"the pathway scores {100 * g['pathway']['accuracy_mean']:.1f} % against K-NN's {100 * g['knn']['accuracy_mean']:.1f} % "
+            f"({gap_g:+.1f} points) and SGD's {100 * g['sgd_svm']['accuracy_mean']:.1f} %; on the default set the margin over K-NN is "
+            f"{gap_n:+.1f} points. A margin measured on the set that was picked after seeing results is the optimistic one."
+        )
+    if "ten" in sets:
+        t = sets["ten"]["table_4_3"]
+        ok = {k: v for k, v in t.items() if v.get("status") == "ok"}
+        best = max(ok, key=lambda k: ok[k]["accuracy_mean"])
+        sentence += (
+            f"\n\nTen classes (chance 10 %): best is {_METHODS[best]} at {100 * ok[best]['accuracy_mean']:.1f} %; "
+            f"the pathway still has {int(np.prod(m['config']['grid']))} layer-2 neurons for all ten classes."
+        )
+    return f"""
+## Table 4.3 on other class sets (same filters, same scene parameters)
+
+{chr(10).join(data_lines)}
+
+{chr(10).join(lines)}
+{chr(10).join(per_class)}
+
+{sentence}
+"""
+
+
+def _fig_4_7_section(f: dict) -> str:
+    p, s = f["pixel"], f["sparse"]
+    rows = [
+        f"| {label} | {r['within_object']:.3f} | {r['cross_object']:.3f} | {r.get('separation', float('nan')):.2f} | "
+        f"{r.get('cosine_within_object', float('nan')):.3f} | {r.get('cosine_cross_object', float('nan')):.3f} |"
+        for label, r in (("pixels", p), ("sparse code", s))
+    ]
+    text = f"""| space | Pearson within-object | Pearson cross-object | separation d' | cosine within | cosine cross |
+|---|---|---|---|---|---|
+{chr(10).join(rows)}
+
+The dissertation shows (not measures) that sparse coding lowers cross-object
+correlation while within-object samples stay highly correlated. Here, with
+Pearson correlation between windows (the figure's measure), sparse coding
+{"lowers" if s['cross_object'] < p['cross_object'] else "raises"} the cross-object mean
+({p['cross_object']:.3f} → {s['cross_object']:.3f}) and {"lowers" if s['within_object'] < p['within_object'] else "raises"} the within-object mean
+({p['within_object']:.3f} → {s['within_object']:.3f}); the separation d' (within minus cross,
+in units of their spread) goes {p.get('separation', float('nan')):.2f} → {s.get('separation', float('nan')):.2f}.
+d' is shown beside the figure's means because the claim is about separation, and a mean can move
+with every correlation at once."""
+    g = f.get("diagnostics")
+    if not g:
+        return text
+    rises = s["cross_object"] > p["cross_object"]
+    negative = g["code_fraction_negative"]
+    text += f"""
+
+Diagnostics on the same windows. Top-k keeps each column's largest cosines:
+{100 * negative:.1f} % of code entries are negative and {100 * g['code_fraction_nonzero']:.1f} % non-zero{" (every code is non-negative, with a positive mean)" if negative == 0 else ""}.
+A window has on average {g['mean_silent_columns']:.1f} of {f.get('n_columns', 36)} columns silent (receptive fields wholly on the
+uniform grey padding of §4.4; {100 * g['pixel_fraction_grey_padding']:.0f} % of pixels are padding). In a code a silent
+column is exact zeros, below the mean of a non-negative code, so two windows with similar padding
+correlate whatever their objects; in pixels the padding is grey (0.5), close to a
+window's own mean, and adds almost nothing to a Pearson correlation. Controls
+(Pearson within / cross): pixels with the padding set to 0,
+{g['pixel_padding_zeroed']['within_object']:.3f} / {g['pixel_padding_zeroed']['cross_object']:.3f}; codes with silent columns set to the mean of their
+active part, {g['sparse_silent_filled']['within_object']:.3f} / {g['sparse_silent_filled']['cross_object']:.3f}."""
+    if "without_padding" in g:
+        w = g["without_padding"]
+        text += f"""
+On the {g['n_windows_without_padding']} windows with no padding (near objects): pixels cross
+{w['pixel']['cross_object']:.3f} (d' {w['pixel']['separation']:.2f}), codes cross {w['sparse']['cross_object']:.3f} (d' {w['sparse']['separation']:.2f})."""
+    if rises:
+        text += """
+So the padding explains part of the rise (the silent-column control lowers the
+code's cross-object mean) and the rest comes from the codes' non-negative,
+overlapping supports, set against nearly uncorrelated natural backgrounds in
+pixels."""
+    text += """
+Centring on the data set's mean vector instead (the other reading of
+"correlation matrix") drives any cross-object mean to about zero by
+construction (the centred vectors sum to zero), in either space, so it cannot
+test the claim and is not reported."""
+    return text
+
+
 def report(m: dict) -> str:
     d, t = m["dissertation"], m["table_4_3"]
     names = list(m["data"]["class_counts"])
     rows = []
-    labels = {"knn": "K-NN (k=1, L1)", "sgd_svm": "incremental linear SVM (SGD hinge)", "ihdr": "IHDR", "pathway": "pathway (this work)"}
-    for key, label in labels.items():
+    for key, label in _METHODS.items():
         ref = d["table_4_3"][key]
         ref_text = f"{_pm(ref['accuracy_mean'], ref['accuracy_std'])}"
         r = t[key]
@@ -481,8 +737,7 @@ Stand-in data: the dissertation's radar and camera recordings (927 vehicle and
 {data['n_windows']} windows ({', '.join(f'{v} {k}' for k, v in data['class_counts'].items())}) in
 {data['n_sequences']} approaching sequences over {data['n_environments']} environments come from
 `cortexdev.pathway.scenes.simulate`: bundled natural photographs as the
-environments, Fashion-MNIST items ("vehicle" = footwear, "other object" = trousers and
-dresses) drawn at perspective size, radar returns with the noise of Table 4.1 turned into
+environments, Fashion-MNIST items (class set "{m.get('class_set')}": {_class_text(data)}) drawn at perspective size, radar returns with the noise of Table 4.1 turned into
 56×56 windows by the attention stage of §4.4. Layer 1: {data['n_filters']} developed V1
 filters, top-{data['sparse_k']} per column, code length {data['code_length']}.
 
@@ -500,6 +755,7 @@ clock per sample on this machine (training includes sparse coding; see
 vectors: training samples for K-NN, weight vectors for the linear SVM,
 layer-2 neurons for the pathway.
 
+{_class_sets_section(m)}
 ## Ablations (true-disjoint folds)
 
 | switch | on (%) | off (%) | gain (points) | dissertation |
@@ -519,13 +775,7 @@ negative 5.51 %; sparse coding gained 16.35 and 10.21 points. Here class 0
 
 ## Fig. 4.7: correlation of {m['fig_4_7']['n_windows']} windows, object by object
 
-| space | mean within-object | mean cross-object |
-|---|---|---|
-| pixels | {m['fig_4_7']['pixel']['within_object']:.3f} | {m['fig_4_7']['pixel']['cross_object']:.3f} |
-| sparse code | {m['fig_4_7']['sparse']['within_object']:.3f} | {m['fig_4_7']['sparse']['cross_object']:.3f} |
-
-The dissertation shows (not measures) that sparse coding lowers cross-object
-correlation while within-object samples stay highly correlated.
+{_fig_4_7_section(m['fig_4_7'])}
 
 ## Fig. 4.10: learning efficiency
 

@@ -22,6 +22,13 @@ other-object windows in 10 environments): about 1 330 windows, 70 : 30, of
 "vehicles" (Fashion-MNIST footwear: sandal, sneaker, ankle boot) and "other
 objects" (trousers and dresses: tall, narrow items, as pedestrians and posts are). :data:`TEN_CLASSES` is the
 ten Fashion-MNIST classes, for adding classes.
+
+The default "other object" set was chosen *after* a pilot in which, with the
+seven garment and bag classes as "other object" (and 0.2 s between frames),
+the pathway lost to 1-NN (73.0 % against 74.1 %). Both sets are kept as named
+options in :data:`CLASS_SETS` ("narrow", the default; "garments", the pilot's),
+with "ten" for the ten Fashion-MNIST classes, so that a result can be checked
+on the set it was not chosen on.
 """
 
 from __future__ import annotations
@@ -34,12 +41,22 @@ import numpy as np
 from cortexdev.data import FASHION_MNIST_CLASSES, fashion_mnist, natural_images
 from cortexdev.pathway.attention import PinholeCamera, attention_windows, radar_to_vehicle, window_box
 
-__all__ = ["TWO_CLASSES", "TEN_CLASSES", "RadarNoise", "SceneConfig", "WindowSet", "simulate"]
+__all__ = ["TWO_CLASSES", "GARMENT_CLASSES", "TEN_CLASSES", "CLASS_SETS", "class_set_scene", "RadarNoise", "SceneConfig", "WindowSet", "simulate"]
 
 TWO_CLASSES = (("vehicle", (5, 7, 9)), ("other object", (1, 3)))
 """(name, Fashion-MNIST labels) of the default two classes."""
+GARMENT_CLASSES = (("vehicle", (5, 7, 9)), ("other object", (0, 1, 2, 3, 4, 6, 8)))
+"""The pilot's two classes: footwear against all seven garment and bag classes (T-shirt, trouser,
+pullover, dress, coat, shirt, bag). The default :data:`TWO_CLASSES` was chosen after this pilot."""
 TEN_CLASSES = tuple((name, (label,)) for label, name in enumerate(FASHION_MNIST_CLASSES))
 """The ten Fashion-MNIST classes, one each."""
+CLASS_SETS = {
+    "narrow": (TWO_CLASSES, (0.7, 0.3)),
+    "garments": (GARMENT_CLASSES, (0.7, 0.3)),
+    "ten": (TEN_CLASSES, None),
+}
+"""Named class sets: (classes, class_fractions). "narrow" is the default (footwear against trousers
+and dresses), chosen after a pilot on "garments"; "ten" is the ten Fashion-MNIST classes, uniform."""
 
 
 @dataclass(frozen=True)
@@ -126,6 +143,16 @@ class WindowSet:
     def X(self) -> np.ndarray:
         """Windows flattened to (n, 3136)."""
         return self.windows.reshape(len(self.windows), -1)
+
+
+def class_set_scene(name: str, base: "SceneConfig | None" = None) -> "SceneConfig":
+    """``base`` (default SceneConfig()) with the classes and class fractions of the named set in :data:`CLASS_SETS`."""
+    from dataclasses import replace
+
+    if name not in CLASS_SETS:
+        raise ValueError(f"unknown class set {name!r}; choose one of {sorted(CLASS_SETS)}")
+    classes, fractions = CLASS_SETS[name]
+    return replace(SceneConfig() if base is None else base, classes=classes, class_fractions=fractions)
 
 
 def _check_config(config: SceneConfig, n_photographs: int) -> None:
