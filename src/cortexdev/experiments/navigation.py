@@ -87,8 +87,8 @@ class Config:
     """Step limit of a closed-loop drive."""
     steer_gain: float = 2.0
     """Steering per radian of heading, the teacher's and the agent's."""
-    target_speed: float = 20.0
-    """The teacher's speed control (m/s), used by both drivers."""
+    target_speed: float = 50.0
+    """The teacher's speed control (m/s), used by both drivers (see ``navigation.collect.Config``)."""
     table: bool = True
     """Compute Table 2.1 and the peers (False: only train on all tracks and drive)."""
 

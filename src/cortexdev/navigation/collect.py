@@ -51,8 +51,10 @@ class Config:
     """Seeds the tracks and the noise."""
     steer_gain: float = 2.0
     """Teacher steering per radian of heading."""
-    target_speed: float = 20.0
-    """Teacher's speed (m/s)."""
+    target_speed: float = 50.0
+    """Teacher's speed (m/s). At 50 the noiseless teacher completes a lap of an
+    unseen track within 1 000 steps (reward 877 and 898 on track seeds 101 and
+    102; at 20 it covers under half a lap)."""
     noise_std: float = 0.3
     """Standard deviation of the steering noise."""
     noise_correlation: float = 0.95
@@ -62,7 +64,7 @@ class Config:
 class TeacherDriver:
     """Steer toward the centreline ``lookahead`` tiles ahead, hold a speed, add correlated steering noise."""
 
-    def __init__(self, steer_gain: float = 2.0, target_speed: float = 20.0, noise_std: float = 0.0,
+    def __init__(self, steer_gain: float = 2.0, target_speed: float = 50.0, noise_std: float = 0.0,
                  noise_correlation: float = 0.95, random_state=None):
         if not 0.0 <= noise_correlation < 1.0:
             raise ValueError(f"noise_correlation must be in [0, 1), got {noise_correlation}")
