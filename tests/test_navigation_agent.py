@@ -165,3 +165,14 @@ def test_cli_table_and_drive_end_to_end(tmp_path):
     assert result.exit_code == 0, result.output
     closed = json.loads((out / "metrics.json").read_text())["closed_loop"]
     assert closed["agent"]["drives"][0]["steps"] == 15 and 0 <= closed["teacher"]["mean_tiles_fraction"] <= 1
+
+
+def test_heading_neighbors_reach_the_heading_tree(tracks):
+    """heading_neighbors = k: the agent's heading is its heading tree's k-nearest-prototype answer."""
+    train, test = tracks
+    agent = _fit(train, heading_neighbors=3)
+    assert agent.heading_.n_neighbors == 3
+    x = road_vector(agent.attend(test["view"][:20]), test["path"][:20])
+    np.testing.assert_allclose(agent.heading_.predict(x), agent.predict(test["view"][:20], test["path"][:20]))
+    with pytest.raises(ValueError, match="heading_neighbors"):
+        _fit(train, heading_neighbors=0)

@@ -110,6 +110,9 @@ class NavigationAgent(BaseEstimator):
     heading_tolerance : float, default 0.01
         Radians (about 0.57°): a retrieved heading further than this from the
         teacher's is wrong, and the teacher imposes his (step 10).
+    heading_neighbors : int, default 1
+        The heading tree answers with the mean heading of this many nearest
+        prototypes; 1 is the dissertation's retrieval of the nearest one.
     capacity : int, default 200
         Prototypes at which a leaf of any tree matures.
     n_clusters : int, default 6
@@ -137,9 +140,10 @@ class NavigationAgent(BaseEstimator):
     """
 
     def __init__(self, n_neighbors=5, merge_threshold=0.0, heading_tree="lbihdr", heading_merge_threshold=0.0,
-                 heading_tolerance=0.01, capacity=200, n_clusters=6, discount=0.1, temperature=None,
+                 heading_tolerance=0.01, heading_neighbors=1, capacity=200, n_clusters=6, discount=0.1, temperature=None,
                  random_state=None):
         self.n_neighbors = n_neighbors
+        self.heading_neighbors = heading_neighbors
         self.merge_threshold = merge_threshold
         self.heading_tree = heading_tree
         self.heading_merge_threshold = heading_merge_threshold
@@ -210,7 +214,7 @@ class NavigationAgent(BaseEstimator):
             seed = int(self._seeds(_N_WINDOWS * 2 + 1)[-1])
             self.heading_ = HEADING_TREES[self.heading_tree](
                 n_clusters=self.n_clusters, capacity=self.capacity, merge_threshold=self.heading_merge_threshold,
-                random_state=seed)
+                n_neighbors=self.heading_neighbors, random_state=seed)
             self.imposed_ = 0
         for x, heading in zip(inputs, headings):
             x = x[None, :]
@@ -288,7 +292,7 @@ class NavigationAgent(BaseEstimator):
         return np.random.SeedSequence(self.random_state).generate_state(n)
 
     def _check_params(self) -> None:
-        for name in ("n_neighbors", "capacity", "n_clusters"):
+        for name in ("n_neighbors", "heading_neighbors", "capacity", "n_clusters"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
