@@ -25,6 +25,7 @@ from numba import njit
 from sklearn.base import BaseEstimator, ClassNamePrefixFeaturesOutMixin, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from cortexdev._checks import is_int
 from cortexdev.io import register
 from cortexdev.plasticity import AmnesicSchedule, learning_rate
 
@@ -155,7 +156,7 @@ class CCIPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
         if self.n_components is None:
             return n_features
         k = self.n_components
-        if isinstance(k, bool) or not isinstance(k, numbers.Integral) or k < 1:
+        if not is_int(k) or k < 1:
             raise ValueError(f"n_components must be a positive integer or None, got {k!r}")
         if k > n_features:
             raise ValueError(f"n_components={k} must be <= n_features={n_features}")

@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit
 from sklearn.base import BaseEstimator
 
+from cortexdev._checks import is_int
 from cortexdev.io import register
 from cortexdev.plasticity import AmnesicSchedule, phi_scalar
 
@@ -51,7 +52,7 @@ def neighbourhood_offsets(neighbourhood) -> np.ndarray:
     if len(sizes) == 2:
         sizes = sizes + (1,)
     if len(sizes) != 3 or any(
-        isinstance(s, bool) or not isinstance(s, numbers.Integral) or s < 1 or s % 2 == 0 for s in sizes
+        not is_int(s) or s < 1 or s % 2 == 0 for s in sizes
     ):
         raise ValueError(
             f"neighbourhood must be None or 2 or 3 positive odd integers such as (3, 3) or (3, 3, 1), got {neighbourhood!r}"
@@ -150,12 +151,12 @@ class InPlaceLayer(BaseEstimator):
     def _check_params(self) -> None:
         grid = tuple(self.grid) if isinstance(self.grid, (tuple, list)) else None
         if grid is None or len(grid) not in (2, 3) or any(
-            isinstance(g, bool) or not isinstance(g, numbers.Integral) or g < 1 for g in grid
+            not is_int(g) or g < 1 for g in grid
         ):
             raise ValueError(f"grid must be 2 or 3 positive integers (rows, cols[, depth]), got {self.grid!r}")
         for name, low in (("n_inputs", 1), ("n_top", 0), ("k", 1)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+            if not is_int(value) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
         if self.k > self.n_neurons:
             raise ValueError(f"k={self.k} exceeds the number of neurons ({self.n_neurons})")
@@ -333,7 +334,7 @@ class InPlaceLayer(BaseEstimator):
         """Validated (k, grid offsets, candidates) for the competition kernels."""
         n = self.n_neurons
         k = self.k if k is None else k
-        if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= k <= n:
+        if not is_int(k) or not 1 <= k <= n:
             raise ValueError(f"k must be an integer in [1, {n}], got {k!r}")
         offsets = neighbourhood_offsets(self.neighbourhood if neighbourhood == "layer" else neighbourhood)
         if candidates is None:

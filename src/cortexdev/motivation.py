@@ -39,6 +39,7 @@ from typing import Protocol
 
 import numpy as np
 
+from cortexdev._checks import is_int
 from cortexdev.io import register
 from cortexdev.plasticity import AmnesicSchedule, learning_rate
 
@@ -351,7 +352,7 @@ class MotivationalSystem:
     def _check_params(self) -> None:
         for name in ("n_actions", "n_neighbors"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+            if not is_int(value) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
         if not 0.0 <= _finite(self.discount, "discount") <= 1.0:
             raise ValueError(f"discount must be in [0, 1], got {self.discount}")
@@ -378,7 +379,7 @@ def _state_ids(states) -> np.ndarray:
 
 
 def _check_action(action, n_actions: int) -> None:
-    if isinstance(action, bool) or not isinstance(action, numbers.Integral) or not 0 <= action < n_actions:
+    if not is_int(action) or not 0 <= action < n_actions:
         raise ValueError(f"action must be an int in [0, {n_actions}), got {action!r}")
 
 

@@ -54,6 +54,7 @@ import numbers
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from cortexdev._checks import is_int
 from cortexdev.io import register
 from cortexdev.motivation import MotivationalSystem, TemperatureSchedule
 from cortexdev.navigation.road import (
@@ -294,7 +295,7 @@ class NavigationAgent(BaseEstimator):
     def _check_params(self) -> None:
         for name in ("n_neighbors", "heading_neighbors", "capacity", "n_clusters"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+            if not is_int(value) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
         for name in ("merge_threshold", "heading_merge_threshold", "heading_tolerance"):
             value = getattr(self, name)

@@ -13,11 +13,11 @@ whitened for display with ``V D^-1`` (Eq. 4.4), are localised and oriented;
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from cortexdev._checks import is_int
 from cortexdev.data import sample_patches
 from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer
@@ -84,7 +84,7 @@ class FilterBank:
         eigenvalues, V = eigenvalues[order], V[:, order]
         keep = int(np.sum(eigenvalues > eps * eigenvalues[0]))
         if n_components is not None:
-            if isinstance(n_components, bool) or not isinstance(n_components, numbers.Integral) or not 1 <= n_components <= keep:
+            if not is_int(n_components) or not 1 <= n_components <= keep:
                 raise ValueError(f"n_components must be an integer in [1, {keep}], got {n_components!r}")
             keep = int(n_components)
         scale = np.sqrt(eigenvalues[:keep])
@@ -158,11 +158,11 @@ def develop_filters(
     layer : InPlaceLayer
         The whole developed layer, immature neurons included.
     """
-    if isinstance(n_samples, bool) or not isinstance(n_samples, numbers.Integral) or n_samples < 1:
+    if not is_int(n_samples) or n_samples < 1:
         raise ValueError(f"n_samples must be a positive integer, got {n_samples!r}")
-    if isinstance(chunk, bool) or not isinstance(chunk, numbers.Integral) or chunk < 1:
+    if not is_int(chunk) or chunk < 1:
         raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
-    if n_keep is not None and (isinstance(n_keep, bool) or not isinstance(n_keep, numbers.Integral) or n_keep < 1):
+    if n_keep is not None and (not is_int(n_keep) or n_keep < 1):
         raise ValueError(f"n_keep must be a positive integer or None, got {n_keep!r}")
     rng = np.random.default_rng(random_state)
     bank = FilterBank(patch_size=patch_size)

@@ -45,6 +45,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, column_or_1d, validate_data
 
+from cortexdev._checks import is_int
 from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer, neighbourhood_offsets
 from cortexdev.pathway.sparse import SparseCoder
@@ -134,10 +135,10 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
     def _check_params(self) -> None:
         grid = tuple(self.grid) if isinstance(self.grid, (tuple, list)) else None
         if grid is None or len(grid) != 2 or any(
-            isinstance(g, bool) or not isinstance(g, numbers.Integral) or g < 1 for g in grid
+            not is_int(g) or g < 1 for g in grid
         ):
             raise ValueError(f"grid must be two positive integers (rows, cols), got {self.grid!r}")
-        if isinstance(self.k, bool) or not isinstance(self.k, numbers.Integral) or not 1 <= self.k <= grid[0] * grid[1]:
+        if not is_int(self.k) or not 1 <= self.k <= grid[0] * grid[1]:
             raise ValueError(f"k must be an integer in [1, {grid[0] * grid[1]}], got {self.k!r}")
         if isinstance(self.alpha, bool) or not isinstance(self.alpha, numbers.Real) or not 0.0 <= self.alpha <= 1.0:
             raise ValueError(f"alpha must be a number in [0, 1], got {self.alpha!r}")

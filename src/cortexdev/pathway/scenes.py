@@ -33,11 +33,11 @@ on the set it was not chosen on.
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from cortexdev._checks import is_int
 from cortexdev.data import FASHION_MNIST_CLASSES, fashion_mnist, natural_images
 from cortexdev.pathway.attention import PinholeCamera, attention_windows, radar_to_vehicle, window_box
 
@@ -162,7 +162,7 @@ def _check_config(config: SceneConfig, n_photographs: int) -> None:
         raise ValueError(f"n_environments must be in [1, {n_photographs}] (bundled photographs), got {config.n_environments}")
     for name in ("sequences_per_environment",):
         value = getattr(config, name)
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        if not is_int(value) or value < 1:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
     low, high = config.frames_per_sequence
     if not 1 <= low <= high:

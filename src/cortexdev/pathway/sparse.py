@@ -22,12 +22,12 @@ from __future__ import annotations
 
 import copy
 import functools
-import numbers
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from sklearn.base import BaseEstimator, TransformerMixin
 
+from cortexdev._checks import is_int
 from cortexdev.io import register
 from cortexdev.pathway.filters import FilterBank, develop_filters
 
@@ -109,7 +109,7 @@ class SparseCoder(TransformerMixin, BaseEstimator):
             raise TypeError(f"filter_bank must be a developed FilterBank (see develop_filters), got {type(bank).__name__}")
         for name in ("window_size", "stagger", "k"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+            if not is_int(value) or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
         if self.k > len(bank.weights_):
             raise ValueError(f"k={self.k} exceeds the number of filters ({len(bank.weights_)})")

@@ -10,13 +10,13 @@ their class distribution; ``predict_proba`` sums the distributions of the
 
 from __future__ import annotations
 
-import numbers
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, RegressorMixin
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from cortexdev._checks import is_int
 from cortexdev.io import register
 from cortexdev.tree.statistics import check_tree_params
 from cortexdev.tree.tree import HDRTree
@@ -159,7 +159,7 @@ class _HDRBase(BaseEstimator):
 
 
 def _check_count(name, value) -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+    if not is_int(value):
         raise TypeError(f"{name} must be an int, got {type(value).__name__}")
     if value < 1:
         raise ValueError(f"{name} must be >= 1, got {value}")

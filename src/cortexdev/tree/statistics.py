@@ -49,6 +49,7 @@ import numbers
 import numpy as np
 from numba import njit
 
+from cortexdev._checks import is_int
 from cortexdev.io import register
 from cortexdev.plasticity import DEFAULT_SCHEDULE, AmnesicSchedule, phi_scalar
 
@@ -321,7 +322,7 @@ class NodeStatistics:
 def check_tree_params(n_clusters, capacity, merge_threshold, euclidean_samples, schedule) -> None:
     """Raise TypeError/ValueError for a bad tree hyperparameter, naming it and what came."""
     for name, value, low in (("n_clusters", n_clusters, 1), ("capacity", capacity, 2)):
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if not is_int(value):
             raise TypeError(f"{name} must be an int, got {type(value).__name__}")
         if value < low:
             raise ValueError(f"{name} must be >= {low}, got {value}")

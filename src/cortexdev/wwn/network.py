@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from cortexdev._checks import is_int
 from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer, neighbourhood_offsets
 from cortexdev.plasticity import AmnesicSchedule
@@ -167,7 +168,7 @@ class WhereWhatNetwork(BaseEstimator):
     def _check_params(self) -> None:
         def integer(name, low):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+            if not is_int(value) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
 
         for name, low in (("n_types", 1), ("object_size", 1), ("v2_depth", 1), ("n_iterations", 1)):
@@ -180,7 +181,7 @@ class WhereWhatNetwork(BaseEstimator):
         for name in ("pp_grid", "it_grid"):
             grid = getattr(self, name)
             if not isinstance(grid, (tuple, list)) or len(grid) != 2 or any(
-                isinstance(g, bool) or not isinstance(g, numbers.Integral) or g < 1 for g in grid
+                not is_int(g) or g < 1 for g in grid
             ):
                 raise ValueError(f"{name} must be two positive integers (rows, cols), got {grid!r}")
         if self.pulvinar_winner not in _PULVINAR_WINNERS:
