@@ -465,18 +465,24 @@ def first_max(values, candidates):
 
 
 @njit(cache=True)
+def spread_row(winner, offsets, grid, firing):
+    """Mark ``winner`` and its in-grid neighbours (``offsets``) in ``firing`` (bool, in place)."""
+    rows, cols, depth = grid[0], grid[1], grid[2]
+    r, c, d = winner // (cols * depth), (winner // depth) % cols, winner % depth
+    for m in range(offsets.shape[0]):
+        rr, cc, dd = r + offsets[m, 0], c + offsets[m, 1], d + offsets[m, 2]
+        if 0 <= rr < rows and 0 <= cc < cols and 0 <= dd < depth:
+            firing[(rr * cols + cc) * depth + dd] = True
+
+
+@njit(cache=True)
 def _compete_row(pre, k, offsets, grid, candidates, firing):
     """Top-k of ``pre`` among ``candidates`` plus their grid neighbours -> ``firing`` (bool, in place)."""
     open_ = candidates.copy()
-    rows, cols, depth = grid[0], grid[1], grid[2]
     for _ in range(k):
         best = first_max(pre, open_)
         open_[best] = False
-        r, c, d = best // (cols * depth), (best // depth) % cols, best % depth
-        for m in range(offsets.shape[0]):
-            rr, cc, dd = r + offsets[m, 0], c + offsets[m, 1], d + offsets[m, 2]
-            if 0 <= rr < rows and 0 <= cc < cols and 0 <= dd < depth:
-                firing[(rr * cols + cc) * depth + dd] = True
+        spread_row(best, offsets, grid, firing)
 
 
 @njit(cache=True)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from cortexdev.layers import _compete_row, _learn_row, first_max
+from cortexdev.layers import _learn_row, first_max, spread_row
 
 WINDOW_WINNER, GLOBAL_WINNER = 0, 1
 
@@ -126,9 +126,7 @@ def _fire(winner, response, offsets, grid, firing, y):
     """The winner and its grid neighbours with a positive response fire with that response."""
     firing[:] = False
     y[:] = 0.0
-    key = np.full(response.shape[0], -np.inf)
-    key[winner] = 0.0
-    _compete_row(key, 1, offsets, grid, key > -np.inf, firing)
+    spread_row(winner, offsets, grid, firing)
     for i in range(response.shape[0]):
         if firing[i] and (i == winner or response[i] > 0.0):
             y[i] = response[i]
