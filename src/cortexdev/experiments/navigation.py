@@ -353,7 +353,7 @@ def write(result: Result, out_dir) -> dict[str, Path]:
 
 def report(m: dict) -> str:
     c, d = m["config"], m["dissertation"]["table_2_1"]
-    lines = [f"# Vision-based navigation on CarRacing (chapter 2)\n",
+    lines = ["# Vision-based navigation on CarRacing (chapter 2)\n",
              f"{m['frames']} recorded frames: {c['n_tracks']} seeded tracks x {c['n_steps']} steps, the teacher "
              f"with steering noise {c['noise_std']}, seed {c['seed']}; run time {m['seconds']:.0f} s.\n"]
     if "table_2_1" in m:
