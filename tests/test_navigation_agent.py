@@ -165,6 +165,9 @@ def test_cli_table_and_drive_end_to_end(tmp_path):
     assert result.exit_code == 0, result.output
     closed = json.loads((out / "metrics.json").read_text())["closed_loop"]
     assert closed["agent"]["drives"][0]["steps"] == 15 and 0 <= closed["teacher"]["mean_tiles_fraction"] <= 1
+    ridge = closed["peers"]["linear (ridge)"]
+    assert ridge["drives"][0]["steps"] == 15 and ridge["drives"][0]["track_seed"] == closed["agent"]["drives"][0]["track_seed"]
+    assert "CNN (ALVINN-style)" in closed["peers"] and "linear (ridge)" in (out / "report.md").read_text()
 
 
 def test_heading_neighbors_reach_the_heading_tree(tracks):

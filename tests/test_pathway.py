@@ -40,8 +40,8 @@ def windows(n=60, seed=0):
     return X.reshape(n, -1), y
 
 
-def naive_pathway(X, y, classes, grid=(3, 3), alpha=0.3):
-    """Alg. 1 written out: one sample, one neuron at a time."""
+def naive_pathway(X, y, classes, grid=(3, 3), alpha=0.3, tied=False):
+    """Alg. 1 written out: one sample, one neuron at a time (``tied``: layer 2's w_t is layer 3's w_b, transposed)."""
     schedule = AmnesicSchedule()
     rows, cols = grid
     n = rows * cols
@@ -58,6 +58,8 @@ def naive_pathway(X, y, classes, grid=(3, 3), alpha=0.3):
         initialising = t < n
         if initialising:
             W2[t], T2[t], age2[t] = x, z, 2
+        elif tied:
+            T2 = W3.T.copy()
         pre = np.array([(1 - alpha) * cos(W2[i], x) + alpha * cos(T2[i], z) for i in range(n)])
         allowed = np.arange(n) <= t
         winner = int(np.argmax(np.where(allowed, np.round(pre, 12), -np.inf)))
@@ -75,6 +77,8 @@ def naive_pathway(X, y, classes, grid=(3, 3), alpha=0.3):
         phi = schedule.learning_rate(age3[j])
         W3[j] = (1 - phi) * W3[j] + phi * y2
         age3[j] += 1
+    if tied:
+        T2 = W3.T.copy()
     return W2, T2, W3
 
 
@@ -93,6 +97,21 @@ def test_matches_algorithm_1_written_out():
     np.testing.assert_allclose(model.layer2_.bottom_up_, W2, atol=1e-10)
     np.testing.assert_allclose(model.layer2_.top_down_, T2, atol=1e-10)
     np.testing.assert_allclose(model.layer3_.bottom_up_, W3, atol=1e-10)
+
+
+def test_tied_weights_match_algorithm_1_written_out():
+    X, y = blobs(n=60, d=5, n_classes=3)
+    model = SensorimotorPathway(grid=(3, 3), sparse_coding=False, tied_weights=True)
+    model.partial_fit(X[:25], y[:25], classes=[0, 1, 2]).partial_fit(X[25:], y[25:])
+    W2, T2, W3 = naive_pathway(X, y, model.classes_, tied=True)
+    np.testing.assert_allclose(model.layer2_.bottom_up_, W2, atol=1e-10)
+    np.testing.assert_allclose(model.layer3_.bottom_up_, W3, atol=1e-10)
+    np.testing.assert_array_equal(model.layer2_.top_down_, model.layer3_.bottom_up_.T)
+    np.testing.assert_allclose(model.layer2_.top_down_, T2, atol=1e-10)
+    untied = SensorimotorPathway(grid=(3, 3), sparse_coding=False).fit(X, y)
+    assert not np.allclose(untied.layer2_.top_down_, model.layer2_.top_down_)
+    with pytest.raises(TypeError, match="tied_weights"):
+        SensorimotorPathway(tied_weights="yes").fit(X, y)
 
 
 def test_first_samples_initialise_layer_2():

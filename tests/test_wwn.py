@@ -71,6 +71,27 @@ def test_v2_bottom_up_equals_a_naive_per_neuron_cosine(trained):
         np.testing.assert_allclose(b[s], naive, atol=1e-5)  # the batched products run in float32
 
 
+@pytest.mark.parametrize("normalize", [True, False])
+def test_a_first_update_stores_the_centred_window_scaled_by_the_response(paper, normalize):
+    """Eq. 5.7 at age 1 (Phi = 1): the winner's weights become y x, x its (centred, optionally unit) window."""
+    X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=1, rng=4)
+    net = WhereWhatNetwork(n_iterations=1, neighbourhood_samples=0, normalize_windows=normalize, random_state=0)
+    net.partial_fit(X, P, T)
+    fired = np.flatnonzero(net.v2_.ages_ > 1)
+    assert len(fired) == 1  # top-1, no neighbours
+    i = fired[0]
+    r, c = divmod(i // 3, 20)
+    assert abs(r - P[0, 0]) <= 1 and abs(c - P[0, 1]) <= 1  # inside the pulvinar window (Eq. 5.1)
+    x = X[0, r : r + 21, c : c + 21].ravel()
+    x = x - x.mean()
+    if normalize:
+        x = x / np.linalg.norm(x)
+    w = net.v2_.bottom_up_[i]
+    y = np.linalg.norm(w) / np.linalg.norm(x)
+    assert 0.75 <= y <= 1.0  # the post-response under the pulvinar: 0.25 * mixed + 0.75
+    np.testing.assert_allclose(w, y * x, rtol=1e-10, atol=1e-12)
+
+
 def test_learns_where_and_what_on_held_out_backgrounds(trained):
     net, test = trained
     scores = net.evaluate(*test)
@@ -81,6 +102,10 @@ def test_learns_where_and_what_on_held_out_backgrounds(trained):
     # imposing the type helps localisation.
     assert scores["position_given"]["recognition"] >= scores["free"]["recognition"]
     assert scores["type_given"]["position_error_px"] <= scores["free"]["position_error_px"]
+    # PM reads where the attended V2 neuron sits: within a pixel of it in nearly every image.
+    pred = net.predict(test[0][:400])
+    attended = np.column_stack(np.divmod(pred.v2_winners // net.v2_depth, net.n_positions))
+    assert np.mean(np.abs(attended - pred.positions).max(axis=1) <= 1) > 0.9
 
 
 def test_motor_areas_are_class_pure(trained):
@@ -184,7 +209,9 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     with pytest.raises(ValueError, match="folder"):
         load_objects(str(tmp_path / "missing"))
     literal = LITERAL_VARIANTS["all literal"]
-    assert set(literal) == {"neighbourhood_layers", "exclude_unfired", "center_windows", "pulvinar_winner", "competition"}
+    assert set(literal) == {
+        "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition"
+    }
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)
     WhereWhatNetwork(**literal).partial_fit(X, P, T).predict(X)
 

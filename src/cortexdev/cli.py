@@ -325,7 +325,10 @@ def _run_navigation(config, out: Path) -> None:
         cl = m["closed_loop"]
         console.print(f"closed loop on {len(cl['agent']['drives'])} unseen tracks: agent reward "
                       f"{cl['agent']['mean_reward']:.0f} ({cl['agent']['mean_tiles_fraction']:.1%} tiles), teacher "
-                      f"{cl['teacher']['mean_reward']:.0f} ({cl['teacher']['mean_tiles_fraction']:.1%} tiles)")
+                      f"{cl['teacher']['mean_reward']:.0f} ({cl['teacher']['mean_tiles_fraction']:.1%} tiles)"
+                      + "".join(f", {name} " + (row["status"] if "status" in row else
+                                                 f"{row['mean_reward']:.0f} ({row['mean_tiles_fraction']:.1%} tiles)")
+                                for name, row in cl.get("peers", {}).items()))
     console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
 
 
@@ -355,13 +358,14 @@ def navigation_drive(
     steps: int = typer.Option(300, min=12, help="Steps recorded per track."),
     drive_tracks: int = typer.Option(10, min=1, help="Unseen tracks driven."),
     drive_steps: int = typer.Option(1000, min=1, help="Step limit of each drive."),
+    cnn: bool = typer.Option(True, help="Also drive the CNN peer (needs torch); the ridge peer always drives."),
     seed: int = typer.Option(0, help="Seeds the tracks and the agent."),
 ) -> None:
-    """Closed loop: the agent trained on recorded tracks drives unseen ones, beside the teacher."""
+    """Closed loop: the agent trained on recorded tracks drives unseen ones, beside the teacher and the peers."""
     from cortexdev.experiments.navigation import Config
 
     config = Config(n_tracks=tracks, n_steps=steps, seed=seed, table=False, n_drive_tracks=drive_tracks,
-                    drive_steps=drive_steps)
+                    drive_steps=drive_steps, cnn=cnn)
     _run_navigation(config, out)
 
 

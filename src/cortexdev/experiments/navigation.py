@@ -173,8 +173,6 @@ def train_agents(train: list[dict], config: Config) -> dict[str, NavigationAgent
 
 
 def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, dict, NavigationAgent]:
-    from cortexdev.navigation.baselines import CNNHeading, LinearHeading
-
     train, test = _split(tracks, protocol, config)
     views, paths, headings = (_stack(test, key) for key in ("view", "path", "heading"))
     types = _stack(test, "boundary_type")
@@ -195,15 +193,8 @@ def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, di
         }
     rows["LBIHDR"]["covert_train_seconds"] = train_seconds
     train_views, train_paths, train_headings = (_stack(train, key) for key in ("view", "path", "heading"))
-    peers = {"linear (ridge)": LinearHeading(config.ridge_alpha)}
-    if config.cnn:
-        try:
-            from cortexdev.navigation.baselines import require_torch
-
-            require_torch()
-            peers["CNN (ALVINN-style)"] = CNNHeading(epochs=config.cnn_epochs, random_state=config.seed)
-        except ImportError as error:
-            rows["CNN (ALVINN-style)"] = {"status": f"skipped: {error}"}
+    peers, skipped = _peers(config)
+    rows.update(skipped)
     for name, peer in peers.items():
         progress(f"{protocol}: {name}")
         start = time.perf_counter()
@@ -225,8 +216,13 @@ def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, di
     return summary, {"truth": headings, **predictions}, agents["LBIHDR"]
 
 
-def closed_loop(agent: NavigationAgent | None, track_seeds, config: Config) -> dict:
-    """Drive each track with the agent's heading (or the teacher's if ``agent`` is None); reward and tiles."""
+def closed_loop(agent, track_seeds, config: Config) -> dict:
+    """Drive each track with a learned heading (or the teacher's if ``agent`` is None); reward and tiles.
+
+    ``agent`` is anything with ``predict(views, paths)`` giving headings in
+    radians: the :class:`NavigationAgent` or a fitted baseline. Steering and
+    speed control are the teacher's, so only the heading differs.
+    """
     from cortexdev.navigation.collect import TeacherDriver
     from cortexdev.navigation.env import RoadEnv
 
@@ -251,6 +247,32 @@ def closed_loop(agent: NavigationAgent | None, track_seeds, config: Config) -> d
         env.close()
     return {"mean_reward": float(np.mean([d["reward"] for d in drives])),
             "mean_tiles_fraction": float(np.mean([d["tiles_fraction"] for d in drives])), "drives": drives}
+
+
+def _peers(config: Config) -> tuple[dict, dict]:
+    """The baselines to fit, and a status row for each that cannot run (the CNN without torch)."""
+    from cortexdev.navigation.baselines import CNNHeading, LinearHeading
+
+    peers, skipped = {"linear (ridge)": LinearHeading(config.ridge_alpha)}, {}
+    if config.cnn:
+        try:
+            from cortexdev.navigation.baselines import require_torch
+
+            require_torch()
+            peers["CNN (ALVINN-style)"] = CNNHeading(epochs=config.cnn_epochs, random_state=config.seed)
+        except ImportError as error:
+            skipped["CNN (ALVINN-style)"] = {"status": f"skipped: {error}"}
+    return peers, skipped
+
+
+def _drive_peers(tracks: list[dict], unseen: list[int], config: Config, progress) -> dict:
+    """Each baseline fitted on every recorded frame, then driven on the agent's unseen tracks."""
+    views, paths, headings = (_stack(tracks, key) for key in ("view", "path", "heading"))
+    peers, rows = _peers(config)
+    for name, peer in peers.items():
+        progress(f"closed loop: {name} on {len(unseen)} unseen tracks")
+        rows[name] = closed_loop(peer.fit(views, paths, headings), unseen, config)
+    return rows
 
 
 def run(config: Config = Config(), progress: Callable[[str], None] | None = None) -> Result:
@@ -285,7 +307,7 @@ def run(config: Config = Config(), progress: Callable[[str], None] | None = None
         agent_drive = closed_loop(agent, unseen, config)
         progress("closed loop: teacher on the same tracks")
         metrics["closed_loop"] = {"agent": agent_drive, "teacher": closed_loop(None, unseen, config),
-                                  "target_mean_reward": 700}
+                                  "peers": _drive_peers(tracks, unseen, config, progress), "target_mean_reward": 700}
     metrics["seconds"] = time.perf_counter() - start
     return Result(config, metrics, agent, held_out, convergence_result)
 
@@ -389,6 +411,10 @@ def report(m: dict) -> str:
                   f"{len(cl['agent']['drives'])} tracks, {c['drive_steps']}-step limit, the teacher's speed control.\n",
                   "| driver | mean reward | tiles visited |", "|---|---|---|",
                   f"| agent (LBIHDR) | {cl['agent']['mean_reward']:.0f} | {cl['agent']['mean_tiles_fraction']:.1%} |",
-                  f"| teacher (no noise) | {cl['teacher']['mean_reward']:.0f} | {cl['teacher']['mean_tiles_fraction']:.1%} |",
+                  f"| teacher (no noise) | {cl['teacher']['mean_reward']:.0f} | {cl['teacher']['mean_tiles_fraction']:.1%} |"]
+        for name, row in cl.get("peers", {}).items():
+            lines.append(f"| {name}, trained on the same frames | {row['status']} | |" if "status" in row else
+                         f"| {name}, trained on the same frames | {row['mean_reward']:.0f} | {row['mean_tiles_fraction']:.1%} |")
+        lines += ["", "Every driver steers with the teacher's gain and speed control; only the heading differs.",
                   "", f"Target of the issue: mean reward >= {cl['target_mean_reward']}.", ""]
     return "\n".join(lines)

@@ -22,7 +22,7 @@ Evaluations:
   seven garment and bag classes, the pilot's set, on which the default
   "narrow" set was chosen afterwards) and "ten" (the ten Fashion-MNIST
   classes).
-- Ablations on the same folds: top-down on/off, sparse coding on/off.
+- Ablations on the same folds: top-down on/off, sparse coding on/off, tied weights on/off.
 - Continual learning: train two classes, then only a third; the first two
   classes' accuracy before and after, for the pathway and the SGD baseline.
 """
@@ -463,6 +463,10 @@ def run(config: Config = Config(), progress: Callable[[str], None] | None = None
     raw = evaluate(lambda: _make("pathway", coder, config, sparse_coding=False), "pathway", X, y, disjoint, len(names))
     m["sparse_coding"] = {"on": table["pathway"]["accuracy_mean"], "off": raw["accuracy_mean"], "on_std": table["pathway"]["accuracy_std"], "off_std": raw["accuracy_std"]}
     progress("ablation: sparse coding off")
+    tied = evaluate(lambda: _make("pathway", coder, config, tied_weights=True), "pathway", X, y, disjoint, len(names))
+    m["tied_weights"] = {"on": tied["accuracy_mean"], "off": table["pathway"]["accuracy_mean"], "on_std": tied["accuracy_std"],
+                         "off_std": table["pathway"]["accuracy_std"], "train_ms": tied["train_ms"]}
+    progress("ablation: tied weights (Alg. 1)")
 
     m["continual"] = continual(coder, config, progress)
     m["seconds"] = time.perf_counter() - start
@@ -696,6 +700,14 @@ test the claim and is not reported."""
     return text
 
 
+def _tied_row(m: dict) -> str:
+    t = m.get("tied_weights")
+    if t is None:
+        return ""
+    return (f"| tied weights (Alg. 1) | {_pm(t['on'], t['on_std'])} | {_pm(t['off'], t['off_std'])} | "
+            f"{100 * (t['on'] - t['off']):+.2f} | — |")
+
+
 def report(m: dict) -> str:
     d, t = m["dissertation"], m["table_4_3"]
     names = list(m["data"]["class_counts"])
@@ -762,6 +774,11 @@ layer-2 neurons for the pathway.
 |---|---|---|---|---|
 | top-down connections | {_pm(td['on'], td['on_std'])} | {_pm(td['off'], td['off_std'])} | {100 * (td['on'] - td['off']):+.2f} | +6.35 (journal version) |
 | sparse coding | {_pm(sc['on'], sc['on_std'])} | {_pm(sc['off'], sc['off_std'])} | {100 * (sc['on'] - sc['off']):+.2f} | +16.35 / +10.21 per class (10-fold CV) |
+{_tied_row(m)}
+The last row ties layer 2's top-down weights to the motor's bottom-up
+weights, as Alg. 1 does ("on"), against the default, where each layer learns
+its own ("off"); tied, the motor learns sample by sample, so training is
+slower ({m.get('tied_weights', {}).get('train_ms', float('nan')):.2f} ms per sample).
 
 ## Fig. 4.11: shuffled 10-fold cross-validation
 

@@ -29,6 +29,7 @@ LITERAL_VARIANTS = {
     "neighbourhood in PP/IT too": {"neighbourhood_layers": "all"},
     "unfired neurons may win": {"exclude_unfired": False},
     "raw (uncentred) windows": {"center_windows": False},
+    "unnormalised windows": {"normalize_windows": False},
     "global top-1 under the pulvinar": {"pulvinar_winner": "global"},
     "separate L4 / L2-3 top-1 (Eq. 5.4-5.5)": {"competition": "separate"},
 }
@@ -239,7 +240,11 @@ def report(m: dict, variants: dict | None = None) -> str:
             "| variant | epochs | recognition | position error | position given: recognition | type given: error |",
             "|---|---|---|---|---|---|",
         ]
-        for name, v in {"defaults (this run)": last, **variants}.items():
+        n_variant = next(iter(variants.values()))["epoch"]
+        rows = {"defaults (this run)": last}
+        if n_variant < last["epoch"]:
+            rows = {f"defaults, same run at epoch {n_variant}": m["epochs"][n_variant - 1], **rows}
+        for name, v in {**rows, **variants}.items():
             lines.append(
                 f"| {name} | {v['epoch']} | {v['free']['recognition']:.1%} | {v['free']['position_error_px']:.2f} px | "
                 f"{v['position_given']['recognition']:.1%} | {v['type_given']['position_error_px']:.2f} px |"

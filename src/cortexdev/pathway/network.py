@@ -31,8 +31,13 @@ top-down input line to every layer-2 neuron (zero weights, so it starts
 neutral), at any ``partial_fit``.
 
 Alg. 1 ties each layer-2 top-down weight to the matching layer-3 bottom-up
-weight; here each layer keeps its own (both are amnesic averages of the same
-co-occurrence of layer-2 firing and motor), as :class:`InPlaceLayer` learns them.
+weight (``w_t[i, j] = w_b^(3)[j, i]``). With ``tied_weights=True`` that is
+what happens: before each sample, layer 2's top-down weights are set to the
+transpose of the motor's bottom-up weights, and the motor learns sample by
+sample. By default (False) each layer keeps its own weights, both amnesic
+averages of the same co-occurrence of layer-2 firing and motor, as
+:class:`InPlaceLayer` learns them; the samples then run batched through one
+compiled kernel.
 """
 
 from __future__ import annotations
@@ -76,6 +81,10 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
     top_down : bool, default True
         Layer 2 gets top-down input from the motor; off means alpha = 0 and no
         top-down weights.
+    tied_weights : bool, default False
+        Alg. 1's weight sharing: layer 2's top-down weights are the transpose
+        of layer 3's bottom-up weights, kept so after every sample. Off: each
+        layer learns its own (Eq. 4.11 for both).
     coder : SparseCoder or None
         Layer 1; None means ``SparseCoder()`` with the default filter bank.
     schedule : AmnesicSchedule or None
@@ -119,6 +128,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         neighbourhood=(3, 3),
         sparse_coding=True,
         top_down=True,
+        tied_weights=False,
         coder=None,
         schedule=None,
     ):
@@ -128,6 +138,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         self.neighbourhood = neighbourhood
         self.sparse_coding = sparse_coding
         self.top_down = top_down
+        self.tied_weights = tied_weights
         self.coder = coder
         self.schedule = schedule
 
@@ -142,7 +153,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             raise ValueError(f"k must be an integer in [1, {grid[0] * grid[1]}], got {self.k!r}")
         if isinstance(self.alpha, bool) or not isinstance(self.alpha, numbers.Real) or not 0.0 <= self.alpha <= 1.0:
             raise ValueError(f"alpha must be a number in [0, 1], got {self.alpha!r}")
-        for name in ("sparse_coding", "top_down"):
+        for name in ("sparse_coding", "top_down", "tied_weights"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise TypeError(f"{name} must be a bool, got {type(getattr(self, name)).__name__}")
         if self.coder is not None and not isinstance(self.coder, SparseCoder):
@@ -266,10 +277,21 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             # Neurons set later in the batch did not exist yet: they stay silent.
             responses[:n_init] = candidates * L2.respond(S[:n_init], None if Z is None else Z[:n_init], candidates=candidates)
             self.n_initialised_ += n_init
-        if n_init < len(S):
-            responses[n_init:] = L2.update(S[n_init:], None if Z is None else Z[n_init:])
-        # Layer 3 learns from layer 2's training responses; the motor is imposed (y3 = m).
-        self.layer3_.learn(responses, response=motor, firing=motor.astype(bool))
+        L3 = self.layer3_
+        if self.tied_weights and Z is not None:
+            # Alg. 1: w_t of layer 2 is w_b of layer 3, transposed, at every sample.
+            if n_init:
+                L3.learn(responses[:n_init], response=motor[:n_init], firing=motor[:n_init].astype(bool))
+            for t in range(n_init, len(S)):
+                L2.top_down_ = np.ascontiguousarray(L3.bottom_up_.T)
+                responses[t] = L2.update(S[t : t + 1], Z[t : t + 1])[0]
+                L3.learn(responses[t : t + 1], response=motor[t : t + 1], firing=motor[t : t + 1].astype(bool))
+            L2.top_down_ = np.ascontiguousarray(L3.bottom_up_.T)
+        else:
+            if n_init < len(S):
+                responses[n_init:] = L2.update(S[n_init:], Z if Z is None else Z[n_init:])
+            # Layer 3 learns from layer 2's training responses; the motor is imposed (y3 = m).
+            L3.learn(responses, response=motor, firing=motor.astype(bool))
         self.n_samples_seen_ += len(S)
 
     def _candidates(self, n_samples: int):

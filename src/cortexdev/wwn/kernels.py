@@ -21,8 +21,8 @@ WINDOW_WINNER, GLOBAL_WINNER = 0, 1
 
 
 @njit(cache=True)
-def windows_of(image, size, center, out):
-    """All size x size windows of ``image`` (stagger 1), flattened, optionally mean-centred."""
+def windows_of(image, size, center, normalize, out):
+    """All size x size windows of ``image`` (stagger 1), flattened, optionally mean-centred and scaled to unit length."""
     n_pos = image.shape[0] - size + 1
     for r in range(n_pos):
         for c in range(n_pos):
@@ -34,6 +34,10 @@ def windows_of(image, size, center, out):
                     k += 1
             if center:
                 out[p] -= out[p].mean()
+            if normalize:
+                norm = np.sqrt(np.dot(out[p], out[p]))
+                if norm > 0.0:
+                    out[p] /= norm
 
 
 @njit(cache=True, fastmath=True)
@@ -144,7 +148,7 @@ def _refresh(W, firing, w_norm):
 @njit(cache=True)
 def train_kernel(
     images, positions, types, first_sample, hood_samples, hood_all_layers,
-    object_size, center, pulvinar_winner, separate, alpha_v2, gamma_v2, alpha_pp, alpha_it, n_iterations,
+    object_size, center, normalize, pulvinar_winner, separate, alpha_v2, gamma_v2, alpha_pp, alpha_it, n_iterations,
     offsets, single, schedule,
     W2, T2, a2, grid2, Wp, Tp, ap, gridp, Wi, Ti, ai, gridi, Wm, Tm, am, Wt, Tt, at,
     crs2, crsp, crsi, class_p, class_i,
@@ -187,7 +191,7 @@ def train_kernel(
         pr, pc, cls = positions[s, 0], positions[s, 1], types[s]
         position = pr * n_pos + pc
         hood = first_sample + s < hood_samples
-        windows_of(image, object_size, center, win)
+        windows_of(image, object_size, center, normalize, win)
         v2_bottom_up(image, W2, n4, object_size, depth, center, b4)
         for i in range(n2):
             r, c = rows2[i] // n_pos, rows2[i] % n_pos
@@ -263,7 +267,7 @@ def train_kernel(
 @njit(cache=True)
 def predict_kernel(
     bottom_up, given_positions, given_types, separate, alpha_v2, alpha_pp, alpha_it, n_iterations,
-    W2, T2, cand2, Wp, Tp, candp, Wi, Ti, candi, Wm, candm, Wt, candt, out_positions, out_types,
+    W2, T2, cand2, Wp, Tp, candp, Wi, Ti, candi, Wm, candm, Wt, candt, out_positions, out_types, out_v2,
 ):
     """Test-time iterations (no pulvinar, no learning) from the V2-L4 pre-responses ``bottom_up``.
 
@@ -312,5 +316,6 @@ def predict_kernel(
             z2[npp:] = yi
         _sparse_cosine(Wm, nm, yp, pm)
         _sparse_cosine(Wt, nt, yi, tm)
+        out_v2[s] = w2
         out_positions[s] = first_max(pm, candm)
         out_types[s] = first_max(tm, candt)

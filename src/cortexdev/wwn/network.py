@@ -23,10 +23,16 @@ _COMPETITIONS = ("mixed", "separate")
 
 @dataclass(frozen=True)
 class WhereWhatPrediction:
-    """The motors' answer: PM gives ``positions`` (N, 2) as (row, col), TM gives ``types`` (N,)."""
+    """The motors' answer: PM gives ``positions`` (N, 2) as (row, col), TM gives ``types`` (N,).
+
+    ``v2_winners`` (N,) is the V2 neuron that won the last iteration, the
+    attended feature: it sits at position ``v2_winners // v2_depth`` of the
+    V2 grid (row-major), depth ``v2_winners % v2_depth``.
+    """
 
     positions: np.ndarray
     types: np.ndarray
+    v2_winners: np.ndarray
 
 
 @register
@@ -82,6 +88,14 @@ class WhereWhatNetwork(BaseEstimator):
         Mean-centre each window before the cosine (default True). Raw positive
         patches all look alike to a cosine, and convergence is several times
         slower.
+    normalize_windows : bool
+        Scale each (centred) window to unit length before it enters V2's
+        learning rule (default True); the text is silent on it. The
+        pre-response is a cosine either way, but unnormalised, a neuron's
+        weights are an average dominated by its high-contrast samples: on the
+        paper task high-contrast objects then claim most V2 neurons and the
+        others are recognised less often (30 epochs: 93.3 % unnormalised,
+        96.3 % normalised).
     pulvinar_winner : {"window", "global"}
         "window" (default): under the pulvinar the V2 winner is the best
         mixed pre-response inside the pulvinar window. "global": Eq. 5.4-5.5
@@ -132,6 +146,7 @@ class WhereWhatNetwork(BaseEstimator):
         init="uniform",
         exclude_unfired=True,
         center_windows=True,
+        normalize_windows=True,
         pulvinar_winner="window",
         competition="mixed",
         schedule=None,
@@ -154,6 +169,7 @@ class WhereWhatNetwork(BaseEstimator):
         self.init = init
         self.exclude_unfired = exclude_unfired
         self.center_windows = center_windows
+        self.normalize_windows = normalize_windows
         self.pulvinar_winner = pulvinar_winner
         self.competition = competition
         self.schedule = schedule
@@ -285,7 +301,7 @@ class WhereWhatNetwork(BaseEstimator):
         grid = lambda layer: np.asarray(layer.grid_shape, dtype=np.int64)  # noqa: E731
         kernels.train_kernel(
             images, positions, types, self.n_samples_seen_, hood_samples, self.neighbourhood_layers == "all",
-            self.object_size, bool(self.center_windows), _PULVINAR_WINNERS[self.pulvinar_winner],
+            self.object_size, bool(self.center_windows), bool(self.normalize_windows), _PULVINAR_WINNERS[self.pulvinar_winner],
             self.competition == "separate", float(self.alpha_v2), float(self.gamma_v2), float(self.alpha_pp), float(self.alpha_it),
             int(self.n_iterations), neighbourhood_offsets(self.neighbourhood), neighbourhood_offsets(None), schedule,
             v2.bottom_up_, v2.top_down_, v2.ages_, grid(v2),
@@ -386,6 +402,7 @@ class WhereWhatNetwork(BaseEstimator):
             given_t = self._check_types(t, n)
         out_p = np.empty(n, dtype=np.int64)
         out_t = np.empty(n, dtype=np.int64)
+        out_v2 = np.empty(n, dtype=np.int64)
         v2, pp, it, pm, tm = self.v2_, self.pp_, self.it_, self.pm_, self.tm_
         kernels.predict_kernel(
             self.v2_bottom_up(images), given_p, given_t, self.competition == "separate",
@@ -394,9 +411,9 @@ class WhereWhatNetwork(BaseEstimator):
             pp.bottom_up_, pp.top_down_, self._candidates(pp),
             it.bottom_up_, it.top_down_, self._candidates(it),
             pm.bottom_up_, self._candidates(pm), tm.bottom_up_, self._candidates(tm),
-            out_p, out_t,
+            out_p, out_t, out_v2,
         )
-        return WhereWhatPrediction(np.column_stack(np.divmod(out_p, self.n_positions)), out_t)
+        return WhereWhatPrediction(np.column_stack(np.divmod(out_p, self.n_positions)), out_t, out_v2)
 
     def evaluate(self, images, positions, types) -> dict:
         """Recognition and position error (px) in the three attention modes (§5.8.4)."""
