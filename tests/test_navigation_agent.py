@@ -179,3 +179,27 @@ def test_heading_neighbors_reach_the_heading_tree(tracks):
     np.testing.assert_allclose(agent.heading_.predict(x), agent.predict(test["view"][:20], test["path"][:20]))
     with pytest.raises(ValueError, match="heading_neighbors"):
         _fit(train, heading_neighbors=0)
+
+
+def test_attend_neighbors_average_the_nearest_states_types(tracks):
+    """attend_neighbors = k: each window reads the mean largest-Q type of its k nearest states."""
+    from cortexdev.navigation.agent import _window_inputs
+
+    train, test = tracks
+    agent = _fit(train, attend_neighbors=4)
+    views = test["view"][:15]
+    located = agent.locate(views)
+    windows = _window_inputs(views)
+    for i, (tree, motivation) in enumerate(zip(agent.windows_, agent.motivation_)):
+        for t in range(len(views)):
+            ids = tree.kneighbors(windows[t, i][None], n_neighbors=4, return_distance=False)[0]
+            assert located[t, i] == pytest.approx(np.mean([motivation.predict([j])[0] for j in ids]))
+    assert not np.allclose(located, np.round(located))  # it falls between the ranges
+    np.testing.assert_allclose(agent.predict(views, test["path"][:15]),
+                               agent.heading_.predict(road_vector(located, test["path"][:15])))
+    one = _fit(train)
+    np.testing.assert_array_equal(one.locate(views), one.attend(views))
+    with pytest.raises(ValueError, match="attend_neighbors"):
+        _fit(train, attend_neighbors=0)
+    with pytest.raises(ValueError, match="0..4"):
+        one.learn_overt(np.full((2, 6), 4.5), test["path"][:2], test["heading"][:2])

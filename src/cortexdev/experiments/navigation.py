@@ -75,6 +75,8 @@ class Config:
     """Radians: the teacher imposes the heading when the retrieved one is further off (step 10)."""
     heading_neighbors: int = 1
     """Nearest prototypes the heading tree averages (1: the dissertation's nearest one)."""
+    attend_neighbors: int = 1
+    """Nearest states whose boundary types the heading tree reads, averaged (1: the nearest state's)."""
     ridge_alpha: float = 10.0
     """Penalty of the linear baseline."""
     cnn: bool = True
@@ -158,10 +160,11 @@ def _time_per_frame_ms(predict, views, paths, n: int) -> float:
 def train_agents(train: list[dict], config: Config) -> dict[str, NavigationAgent]:
     """One covert level trained track by track, then an LBIHDR and an IHDR heading tree on its outputs."""
     covert = NavigationAgent(n_neighbors=config.n_neighbors, heading_tolerance=config.heading_tolerance,
-                             heading_neighbors=config.heading_neighbors, random_state=config.seed)
+                             heading_neighbors=config.heading_neighbors, attend_neighbors=config.attend_neighbors,
+                             random_state=config.seed)
     for track in train:
         covert.learn_covert(track["view"], track["boundary_type"])
-    attended = [covert.attend(track["view"]) for track in train]
+    attended = [covert.locate(track["view"]) for track in train]
     agents = {}
     for name, kind in HEADING_TREES.items():
         agent = copy.deepcopy(covert)

@@ -114,6 +114,11 @@ class NavigationAgent(BaseEstimator):
     heading_neighbors : int, default 1
         The heading tree answers with the mean heading of this many nearest
         prototypes; 1 is the dissertation's retrieval of the nearest one.
+    attend_neighbors : int, default 1
+        The attended location of a window that the heading tree reads: the
+        mean of the largest-Q boundary types of this many nearest states
+        (:meth:`locate`), so that it can fall between the five ranges; 1 is
+        the dissertation's middle of the nearest state's range.
     capacity : int, default 200
         Prototypes at which a leaf of any tree matures.
     n_clusters : int, default 6
@@ -141,10 +146,11 @@ class NavigationAgent(BaseEstimator):
     """
 
     def __init__(self, n_neighbors=5, merge_threshold=0.0, heading_tree="lbihdr", heading_merge_threshold=0.0,
-                 heading_tolerance=0.01, heading_neighbors=1, capacity=200, n_clusters=6, discount=0.1, temperature=None,
+                 heading_tolerance=0.01, heading_neighbors=1, attend_neighbors=1, capacity=200, n_clusters=6, discount=0.1, temperature=None,
                  random_state=None):
         self.n_neighbors = n_neighbors
         self.heading_neighbors = heading_neighbors
+        self.attend_neighbors = attend_neighbors
         self.merge_threshold = merge_threshold
         self.heading_tree = heading_tree
         self.heading_merge_threshold = heading_merge_threshold
@@ -176,7 +182,7 @@ class NavigationAgent(BaseEstimator):
         headings = _check_headings(headings, len(views))
         self._check_params()
         self.learn_covert(views, boundary_types)
-        return self.learn_overt(self.attend(views), paths, headings)
+        return self.learn_overt(self.locate(views), paths, headings)
 
     def fit(self, views, paths, boundary_types, headings) -> "NavigationAgent":
         """Forget everything learned, then :meth:`partial_fit` (bad input raises first, forgetting nothing)."""
@@ -205,8 +211,12 @@ class NavigationAgent(BaseEstimator):
         return actions
 
     def learn_overt(self, actions, paths, headings) -> "NavigationAgent":
-        """Overt behaviour (steps 7-10): the heading tree learns from the covert ``actions`` (n, 6) and paths."""
-        actions = _check_types(actions, None)
+        """Overt behaviour (steps 7-10): the heading tree learns from the covert ``actions`` (n, 6) and paths.
+
+        ``actions`` are boundary types 0..4 (:meth:`attend`) or, with
+        ``attend_neighbors > 1``, their neighbour means (:meth:`locate`).
+        """
+        actions = _check_locations(actions)
         paths = _check_paths(paths, len(actions))
         headings = _check_headings(headings, len(actions))
         self._check_params()
@@ -244,11 +254,30 @@ class NavigationAgent(BaseEstimator):
             actions[:, i] = motivation.predict(ids[:, 0])
         return actions
 
+    def locate(self, views) -> np.ndarray:
+        """What the heading tree reads of each window, (n, 6) float, in boundary-type units.
+
+        The mean largest-Q type of the ``attend_neighbors`` nearest states;
+        with 1 it is :meth:`attend`.
+        """
+        self._check_params()
+        if self.attend_neighbors == 1:
+            return self.attend(views).astype(np.float64)
+        self._check_fitted("windows_")
+        views, _ = self._check_frames(views)
+        windows = _window_inputs(views)
+        located = np.empty((len(views), _N_WINDOWS))
+        for i, (tree, motivation) in enumerate(zip(self.windows_, self.motivation_)):
+            k = min(self.attend_neighbors, tree.n_prototypes_)
+            ids = tree.kneighbors(windows[:, i], n_neighbors=k, return_distance=False)
+            located[:, i] = motivation.predict(ids.ravel()).reshape(ids.shape).mean(axis=1)
+        return located
+
     def predict(self, views, paths) -> np.ndarray:
-        """Heading (radians, (n,)) of each frame: attend, then retrieve from the heading tree."""
+        """Heading (radians, (n,)) of each frame: attend (:meth:`locate`), then retrieve from the heading tree."""
         self._check_fitted("heading_")
         views, paths = self._check_frames(views, paths)
-        return self.heading_.predict(road_vector(self.attend(views), paths))
+        return self.heading_.predict(road_vector(self.locate(views), paths))
 
     # -- internals -----------------------------------------------------------------------------------------
 
@@ -293,7 +322,7 @@ class NavigationAgent(BaseEstimator):
         return np.random.SeedSequence(self.random_state).generate_state(n)
 
     def _check_params(self) -> None:
-        for name in ("n_neighbors", "heading_neighbors", "capacity", "n_clusters"):
+        for name in ("n_neighbors", "heading_neighbors", "attend_neighbors", "capacity", "n_clusters"):
             value = getattr(self, name)
             if not is_int(value) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
@@ -353,6 +382,19 @@ def _check_types(types, n: int | None) -> np.ndarray:
     if types.min() < 0 or types.max() >= N_TYPES:
         raise ValueError(f"boundary types must be in 0..{N_TYPES - 1}, got values {types.min()}..{types.max()}")
     return types.astype(np.int64)
+
+
+def _check_locations(actions) -> np.ndarray:
+    """Boundary types (int) or neighbour means of them (float), (n, 6), within 0..4."""
+    actions = np.asarray(actions)
+    if actions.ndim != 2 or actions.shape[1] != _N_WINDOWS or not len(actions):
+        raise ValueError(f"boundary types must have shape (n, {_N_WINDOWS}), one per frame and window, got {actions.shape}")
+    if actions.dtype.kind not in "iuf":
+        raise ValueError(f"boundary types must be numbers in 0..{N_TYPES - 1}, got dtype {actions.dtype}")
+    actions = actions.astype(np.float64)
+    if not np.isfinite(actions).all() or actions.min() < 0 or actions.max() > N_TYPES - 1:
+        raise ValueError(f"boundary types must be in 0..{N_TYPES - 1}, got values {actions.min()}..{actions.max()}")
+    return actions
 
 
 def _check_headings(headings, n: int) -> np.ndarray:

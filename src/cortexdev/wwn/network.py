@@ -81,6 +81,10 @@ class WhereWhatNetwork(BaseEstimator):
     init : {"uniform", "normal", "zeros"}
         Initial weights (the dissertation: "a gaussian function without any
         specific feature patterns"); replaced at a neuron's first update.
+        "zeros" does not work here: every pre-response of an unfired neuron
+        is then 0, the lowest index wins every tie, and PP and IT never
+        recruit a second neuron (one epoch of the paper task: 1 PP and 1 IT
+        neuron fired, against 325 and 5 with "uniform"; chance recognition).
     exclude_unfired : bool
         Neurons that never fired in training (age 1) cannot win at test time
         (default True); False lets their initial weights compete.
