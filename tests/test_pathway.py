@@ -90,9 +90,9 @@ def test_check_estimator():
     assert all("all-zero" in message for message in failed.values())
 
 
-def test_matches_algorithm_1_written_out():
+def test_untied_layers_match_algorithm_1_written_out():
     X, y = blobs(n=40, d=5, n_classes=2)
-    model = SensorimotorPathway(grid=(3, 3), sparse_coding=False).fit(X, y)
+    model = SensorimotorPathway(grid=(3, 3), sparse_coding=False, tied_weights=False).fit(X, y)
     W2, T2, W3 = naive_pathway(X, y, model.classes_)
     np.testing.assert_allclose(model.layer2_.bottom_up_, W2, atol=1e-10)
     np.testing.assert_allclose(model.layer2_.top_down_, T2, atol=1e-10)
@@ -100,15 +100,16 @@ def test_matches_algorithm_1_written_out():
 
 
 def test_tied_weights_match_algorithm_1_written_out():
+    """The default: layer 2's top-down weights are the motor's bottom-up weights, transposed (chunked calls too)."""
     X, y = blobs(n=60, d=5, n_classes=3)
-    model = SensorimotorPathway(grid=(3, 3), sparse_coding=False, tied_weights=True)
-    model.partial_fit(X[:25], y[:25], classes=[0, 1, 2]).partial_fit(X[25:], y[25:])
+    model = SensorimotorPathway(grid=(3, 3), sparse_coding=False)  # tied, the default
+    model.partial_fit(X[:5], y[:5], classes=[0, 1, 2]).partial_fit(X[5:25], y[5:25]).partial_fit(X[25:], y[25:])
     W2, T2, W3 = naive_pathway(X, y, model.classes_, tied=True)
     np.testing.assert_allclose(model.layer2_.bottom_up_, W2, atol=1e-10)
     np.testing.assert_allclose(model.layer3_.bottom_up_, W3, atol=1e-10)
     np.testing.assert_array_equal(model.layer2_.top_down_, model.layer3_.bottom_up_.T)
     np.testing.assert_allclose(model.layer2_.top_down_, T2, atol=1e-10)
-    untied = SensorimotorPathway(grid=(3, 3), sparse_coding=False).fit(X, y)
+    untied = SensorimotorPathway(grid=(3, 3), sparse_coding=False, tied_weights=False).fit(X, y)
     assert not np.allclose(untied.layer2_.top_down_, model.layer2_.top_down_)
     with pytest.raises(TypeError, match="tied_weights"):
         SensorimotorPathway(tied_weights="yes").fit(X, y)

@@ -463,10 +463,10 @@ def run(config: Config = Config(), progress: Callable[[str], None] | None = None
     raw = evaluate(lambda: _make("pathway", coder, config, sparse_coding=False), "pathway", X, y, disjoint, len(names))
     m["sparse_coding"] = {"on": table["pathway"]["accuracy_mean"], "off": raw["accuracy_mean"], "on_std": table["pathway"]["accuracy_std"], "off_std": raw["accuracy_std"]}
     progress("ablation: sparse coding off")
-    tied = evaluate(lambda: _make("pathway", coder, config, tied_weights=True), "pathway", X, y, disjoint, len(names))
-    m["tied_weights"] = {"on": tied["accuracy_mean"], "off": table["pathway"]["accuracy_mean"], "on_std": tied["accuracy_std"],
-                         "off_std": table["pathway"]["accuracy_std"], "train_ms": tied["train_ms"]}
-    progress("ablation: tied weights (Alg. 1)")
+    untied = evaluate(lambda: _make("pathway", coder, config, tied_weights=False), "pathway", X, y, disjoint, len(names))
+    m["tied_weights"] = {"on": table["pathway"]["accuracy_mean"], "off": untied["accuracy_mean"],
+                         "on_std": table["pathway"]["accuracy_std"], "off_std": untied["accuracy_std"]}
+    progress("ablation: untied weights")
 
     m["continual"] = continual(coder, config, progress)
     m["seconds"] = time.perf_counter() - start
@@ -775,10 +775,9 @@ layer-2 neurons for the pathway.
 | top-down connections | {_pm(td['on'], td['on_std'])} | {_pm(td['off'], td['off_std'])} | {100 * (td['on'] - td['off']):+.2f} | +6.35 (journal version) |
 | sparse coding | {_pm(sc['on'], sc['on_std'])} | {_pm(sc['off'], sc['off_std'])} | {100 * (sc['on'] - sc['off']):+.2f} | +16.35 / +10.21 per class (10-fold CV) |
 {_tied_row(m)}
-The last row ties layer 2's top-down weights to the motor's bottom-up
-weights, as Alg. 1 does ("on"), against the default, where each layer learns
-its own ("off"); tied, the motor learns sample by sample, so training is
-slower ({m.get('tied_weights', {}).get('train_ms', float('nan')):.2f} ms per sample).
+In the last row, "on" is the default: layer 2's top-down weights are the
+motor's bottom-up weights, transposed, as in Alg. 1; "off" lets each layer
+learn its own.
 
 ## Fig. 4.11: shuffled 10-fold cross-validation
 

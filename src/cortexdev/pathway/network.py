@@ -31,13 +31,12 @@ top-down input line to every layer-2 neuron (zero weights, so it starts
 neutral), at any ``partial_fit``.
 
 Alg. 1 ties each layer-2 top-down weight to the matching layer-3 bottom-up
-weight (``w_t[i, j] = w_b^(3)[j, i]``). With ``tied_weights=True`` that is
-what happens: before each sample, layer 2's top-down weights are set to the
-transpose of the motor's bottom-up weights, and the motor learns sample by
-sample. By default (False) each layer keeps its own weights, both amnesic
-averages of the same co-occurrence of layer-2 firing and motor, as
-:class:`InPlaceLayer` learns them; the samples then run batched through one
-compiled kernel.
+weight (``w_t[i, j] = w_b^(3)[j, i]``), and so does the default
+``tied_weights=True``: once layer 2 is set up (below), at every sample its
+top-down pre-response reads the motor's bottom-up weights, transposed, and
+the motor learns sample by sample, in one compiled kernel. With ``tied_weights=False`` each layer keeps
+its own weights, both amnesic averages of the same co-occurrence of layer-2
+firing and motor, as :class:`InPlaceLayer` learns them.
 """
 
 from __future__ import annotations
@@ -46,13 +45,14 @@ import contextlib
 import numbers
 
 import numpy as np
+from numba import njit
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, column_or_1d, validate_data
 
 from cortexdev._checks import is_int
 from cortexdev.io import register
-from cortexdev.layers import InPlaceLayer, neighbourhood_offsets
+from cortexdev.layers import InPlaceLayer, _compete_row, _learn_row, neighbourhood_offsets
 from cortexdev.pathway.sparse import SparseCoder
 from cortexdev.plasticity import AmnesicSchedule
 
@@ -81,7 +81,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
     top_down : bool, default True
         Layer 2 gets top-down input from the motor; off means alpha = 0 and no
         top-down weights.
-    tied_weights : bool, default False
+    tied_weights : bool, default True
         Alg. 1's weight sharing: layer 2's top-down weights are the transpose
         of layer 3's bottom-up weights, kept so after every sample. Off: each
         layer learns its own (Eq. 4.11 for both).
@@ -128,7 +128,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         neighbourhood=(3, 3),
         sparse_coding=True,
         top_down=True,
-        tied_weights=False,
+        tied_weights=True,
         coder=None,
         schedule=None,
     ):
@@ -282,11 +282,14 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             # Alg. 1: w_t of layer 2 is w_b of layer 3, transposed, at every sample.
             if n_init:
                 L3.learn(responses[:n_init], response=motor[:n_init], firing=motor[:n_init].astype(bool))
-            for t in range(n_init, len(S)):
+            if n_init < len(S):
+                _tied_kernel(
+                    np.ascontiguousarray(S[n_init:]), np.ascontiguousarray(Z[n_init:]), L2.bottom_up_, L2.ages_,
+                    L3.bottom_up_, L3.ages_, float(self.alpha), int(self.k), neighbourhood_offsets(self.neighbourhood),
+                    np.asarray(L2.grid_shape, dtype=np.int64), L2._schedule_array(), responses[n_init:],
+                )
+            if self.n_initialised_ >= n_neurons:  # while layer 2 is being set, its top-down rows are the samples' motors
                 L2.top_down_ = np.ascontiguousarray(L3.bottom_up_.T)
-                responses[t] = L2.update(S[t : t + 1], Z[t : t + 1])[0]
-                L3.learn(responses[t : t + 1], response=motor[t : t + 1], firing=motor[t : t + 1].astype(bool))
-            L2.top_down_ = np.ascontiguousarray(L3.bottom_up_.T)
         else:
             if n_init < len(S):
                 responses[n_init:] = L2.update(S[n_init:], Z if Z is None else Z[n_init:])
@@ -337,3 +340,54 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         """Prototype vectors kept: the layer-2 neurons (Table 4.3's "storage elements")."""
         check_is_fitted(self, "classes_")
         return int(self.n_initialised_)
+
+
+@njit(cache=True)
+def _tied_kernel(S, Z, W2, ages2, W3, ages3, alpha, k, offsets, grid, schedule, Y):
+    """Alg. 1 with tied weights, one sample at a time: layer 2's top-down weights are ``W3.T``.
+
+    Per sample: layer 2's pre-response (Eq. 4.10) with the top-down cosine
+    ``cos(W3[:, i], z)``, top-k plus neighbours, Eq. 4.11 for layer 2's
+    bottom-up weights, then the imposed motor neurons learn layer 2's
+    response (Eq. 4.11 again), which moves the tied weights.
+    """
+    n, n_motor = W2.shape[0], W3.shape[0]
+    rows = np.zeros(n, dtype=np.int64)
+    candidates = np.ones(n, dtype=np.bool_)
+    firing = np.zeros(n, dtype=np.bool_)
+    motor_firing = np.zeros(n_motor, dtype=np.bool_)
+    pre = np.empty(n)
+    w_norm = np.empty(n)
+    col_norm = np.empty(n)
+    no_top = np.zeros((n, 0))
+    no_motor_top = np.zeros((n_motor, 0))
+    empty = np.zeros(0)
+    for i in range(n):
+        w_norm[i] = np.sqrt(np.dot(W2[i], W2[i]))
+    for t in range(S.shape[0]):
+        x, z = S[t], Z[t]
+        x_norm = np.sqrt(np.dot(x, x))
+        z_norm = np.sqrt(np.dot(z, z))
+        dots = W2 @ x
+        top = z @ W3
+        for i in range(n):
+            col = 0.0
+            for j in range(n_motor):
+                col += W3[j, i] * W3[j, i]
+            col_norm[i] = np.sqrt(col)
+            pre[i] = 0.0 if w_norm[i] == 0.0 or x_norm == 0.0 else (1.0 - alpha) * dots[i] / (w_norm[i] * x_norm)
+            if col_norm[i] > 0.0 and z_norm > 0.0:
+                pre[i] += alpha * top[i] / (col_norm[i] * z_norm)
+        firing[:] = False
+        _compete_row(pre, k, offsets, grid, candidates, firing)
+        for i in range(n):
+            if firing[i]:
+                Y[t, i] = pre[i]
+        _learn_row(x.reshape(1, -1), rows, empty, False, W2, no_top, ages2, Y[t], firing, schedule)
+        for i in range(n):
+            if firing[i]:
+                w_norm[i] = np.sqrt(np.dot(W2[i], W2[i]))
+        for j in range(n_motor):
+            motor_firing[j] = z[j] != 0.0
+        _learn_row(Y[t].reshape(1, -1), np.zeros(n_motor, dtype=np.int64), empty, False, W3, no_motor_top, ages3, z,
+                   motor_firing, schedule)
