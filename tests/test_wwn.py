@@ -190,6 +190,11 @@ def test_wwn_command_writes_metrics_and_figures(tmp_path):
     assert epoch["epoch"] == 1
     assert set(epoch) >= {"free", "position_given", "type_given", "train_seconds"}
     assert 0 <= epoch["free"]["recognition"] <= 1
+    errors = metrics["errors"]
+    assert set(errors["recognition_per_type"]) == set(metrics["objects"])
+    # The per-type rates average (equal counts per type) to the last epoch's recognition.
+    assert np.mean(list(errors["recognition_per_type"].values())) == pytest.approx(epoch["free"]["recognition"])
+    assert sum(errors["errors_by_predicted_type"].values()) == errors["n_errors"]
     for name in ("performance.png", "class_maps.png", "v2_bottom_up_depth1.png", "it_crs.png", "report.md"):
         assert (tmp_path / name).stat().st_size > 500
 

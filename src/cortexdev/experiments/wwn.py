@@ -136,6 +136,7 @@ def run(config: Config = Config(), progress: Callable[[int, dict], None] | None 
     metrics = {
         "config": asdict(config),
         "objects": names,
+        "errors": error_analysis(net, test, names),
         "backgrounds": {"train": natural_image_names("train"), "test": natural_image_names("test")},
         "n_test": int(len(test[0])),
         "epochs": epochs,
@@ -154,6 +155,28 @@ def run(config: Config = Config(), progress: Callable[[int, dict], None] | None 
         cnn = wwn_baseline.run(wwn_baseline.Config(epochs=config.epochs, seed=config.seed))
         metrics["baseline_cnn"] = {k: v for k, v in cnn.items() if k != "model"}
     return Result(config, net, names, metrics)
+
+
+def error_analysis(net: WhereWhatNetwork, test, names) -> dict:
+    """Free viewing after the last epoch: recognition per type, and where the attended V2 neuron of each error was.
+
+    An error whose attended neuron lies more than 2 px (Chebyshev) from the
+    object is a false match elsewhere in the image: some neuron's weights fit
+    a window of background and part of the object better than any neuron
+    near the object fits the object.
+    """
+    images, positions, types = test
+    pred = net.predict(images)
+    attended = np.column_stack(np.divmod(pred.v2_winners // net.v2_depth, net.n_positions))
+    wrong = pred.types != types
+    far = np.abs(attended - positions).max(axis=1) > 2
+    return {
+        "recognition_per_type": {name: float(np.mean(pred.types[types == t] == t)) for t, name in enumerate(names)},
+        "n_errors": int(wrong.sum()),
+        "errors_attending_far": float(np.mean(far[wrong])) if wrong.any() else 0.0,
+        "correct_attending_far": float(np.mean(far[~wrong])) if (~wrong).any() else 0.0,
+        "errors_by_predicted_type": {name: int(np.sum(pred.types[wrong] == t)) for t, name in enumerate(names)},
+    }
 
 
 def run_variants(config: Config, epochs: int) -> dict[str, dict]:
@@ -211,6 +234,20 @@ def report(m: dict, variants: dict | None = None) -> str:
         "backgrounds are not bundled; the objects above are cut from photographs bundled with scikit-image, "
         "and the backgrounds are other bundled photographs.",
     ]
+    errors = m.get("errors")
+    if errors:
+        per_type = ", ".join(f"{name} {rate:.1%}" for name, rate in errors["recognition_per_type"].items())
+        predicted = ", ".join(f"{name} {count}" for name, count in errors["errors_by_predicted_type"].items() if count)
+        lines += [
+            "",
+            f"## Where the errors are (free viewing, epoch {last['epoch']})",
+            "",
+            f"Recognition per type: {per_type}. Of the {errors['n_errors']} errors, "
+            f"{errors['errors_attending_far']:.0%} attend a V2 neuron more than 2 px from the object "
+            f"(correct answers: {errors['correct_attending_far']:.1%}): a false match elsewhere, where some neuron's "
+            "weights fit a window of background and part of the object better than any neuron near the object fits "
+            f"the object. The wrong answers name: {predicted or 'none'}.",
+        ]
     cnn = m.get("baseline_cnn")
     if cnn:
         c3 = cnn["epochs"][min(2, len(cnn["epochs"]) - 1)]
