@@ -73,10 +73,13 @@ class Config:
     """k of the agent's prototype updating queues."""
     heading_tolerance: float = 0.01
     """Radians: the teacher imposes the heading when the retrieved one is further off (step 10)."""
-    heading_neighbors: int = 1
+    heading_neighbors: int = 5
     """Nearest prototypes the heading tree averages (1: the dissertation's nearest one)."""
-    attend_neighbors: int = 1
-    """Nearest states whose boundary types the heading tree reads, averaged (1: the nearest state's)."""
+    attend_neighbors: int = 80
+    """Nearest states whose boundary types the heading tree reads, averaged (1: the nearest state's).
+    80 and 5 were chosen on other tracks (seed 1, see the report), among 1-80 and 1-10."""
+    nearest_rows: bool = True
+    """Also fill Table 2.1 with agents that retrieve only the nearest state and prototype (1 and 1)."""
     ridge_alpha: float = 10.0
     """Penalty of the linear baseline."""
     cnn: bool = True
@@ -172,10 +175,18 @@ def train_agents(train: list[dict], config: Config) -> dict[str, NavigationAgent
         for track, actions in zip(train, attended):
             agent.learn_overt(actions, track["path"], track["heading"])
         agents[name] = agent
+    if config.nearest_rows and (config.attend_neighbors, config.heading_neighbors) != (1, 1):
+        attended = [covert.attend(track["view"]) for track in train]
+        for name, kind in HEADING_TREES.items():
+            agent = copy.deepcopy(covert)
+            agent.set_params(heading_tree=kind, attend_neighbors=1, heading_neighbors=1)
+            for track, actions in zip(train, attended):
+                agent.learn_overt(actions, track["path"], track["heading"])
+            agents[f"{name}, nearest state only"] = agent
     return agents
 
 
-def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, dict, NavigationAgent]:
+def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, dict, dict[str, NavigationAgent]]:
     train, test = _split(tracks, protocol, config)
     views, paths, headings = (_stack(test, key) for key in ("view", "path", "heading"))
     types = _stack(test, "boundary_type")
@@ -216,7 +227,7 @@ def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, di
     }
     summary = {"methods": rows, "covert": covert, "test_frames": int(len(headings)),
                "train_frames": int(len(train_headings)), "heading_std_deg": float(np.degrees(headings.std()))}
-    return summary, {"truth": headings, **predictions}, agents["LBIHDR"]
+    return summary, {"truth": headings, **predictions}, agents
 
 
 def closed_loop(agent, track_seeds, config: Config) -> dict:
@@ -287,32 +298,36 @@ def run(config: Config = Config(), progress: Callable[[str], None] | None = None
     tracks = _load(config, progress)
     metrics: dict = {"config": asdict(config), "frames": int(sum(len(t["heading"]) for t in tracks)),
                      "dissertation": DISSERTATION}
-    held_out, agent, convergence_result = {}, None, None
+    held_out, agents, convergence_result = {}, None, None
     if config.table:
         metrics["table_2_1"] = {}
         for protocol in PROTOCOLS:
-            summary, predictions, lbihdr = _protocol(tracks, protocol, config, progress)
+            summary, predictions, trained = _protocol(tracks, protocol, config, progress)
             metrics["table_2_1"][protocol] = summary
             if protocol == "held_out_tracks":
                 held_out = predictions
             if protocol == "resubstitution":
-                agent = lbihdr
+                agents = trained
         progress("convergence of Q-learning (Figs. 2.9-2.11)")
         convergence_result = convergence.run(convergence.Config(seed=config.seed))
         metrics["convergence"] = convergence_result.metrics
     if config.n_drive_tracks:
-        if agent is None:
+        if agents is None:
             progress("training the agent on every recorded frame")
-            agent = train_agents(tracks, config)["LBIHDR"]
+            agents = train_agents(tracks, config)
         children = np.random.SeedSequence(config.seed).spawn(config.n_tracks + config.n_drive_tracks)
         unseen = [int(child.generate_state(1)[0]) for child in children[config.n_tracks:]]
         progress(f"closed loop: agent on {len(unseen)} unseen tracks")
-        agent_drive = closed_loop(agent, unseen, config)
+        agent_drive = closed_loop(agents["LBIHDR"], unseen, config)
         progress("closed loop: teacher on the same tracks")
         metrics["closed_loop"] = {"agent": agent_drive, "teacher": closed_loop(None, unseen, config),
                                   "peers": _drive_peers(tracks, unseen, config, progress), "target_mean_reward": 700}
+        nearest = agents.get("LBIHDR, nearest state only")
+        if nearest is not None:
+            progress("closed loop: the nearest-state agent")
+            metrics["closed_loop"]["agent_nearest_state"] = closed_loop(nearest, unseen, config)
     metrics["seconds"] = time.perf_counter() - start
-    return Result(config, metrics, agent, held_out, convergence_result)
+    return Result(config, metrics, None if agents is None else agents["LBIHDR"], held_out, convergence_result)
 
 
 def write(result: Result, out_dir) -> dict[str, Path]:
@@ -399,6 +414,13 @@ def report(m: dict) -> str:
             "Covert behaviour (largest-Q boundary type of the nearest state vs ground truth, test frames): " + ", ".join(
             f"{p} {t[p]['covert']['accuracy']:.1%} (majority type {t[p]['covert']['majority_rate']:.1%})"
             for p in PROTOCOLS) + ".", "",
+            f"The agent reads each window as the mean boundary type of its {c['attend_neighbors']} nearest states and "
+            f"answers with the mean heading of the heading tree's {c['heading_neighbors']} nearest prototypes. These two "
+            "numbers were chosen on other recordings (seed 1; five tracks, one where the car turned round left out, "
+            "three trained and two held out) by LBIHDR's mean of the two disjoint errors, among (states, prototypes) = "
+            "(1, 1), (5, 1), (10, 1), (20, 1), (5, 5), (10, 5), (20, 5), (40, 5), (80, 5), (40, 10), (80, 10). "
+            "The rows \"nearest state only\" are the dissertation's retrieval (1, 1), trained on the same covert level.",
+            "",
             "The agent's test time covers the six window queries and the heading tree, one frame at a time.",
             "The dissertation's disjoint test is the 1-in-6 protocol. Its 4000 frames at 4 Hz from one "
             "vehicle and its heading labels are not comparable one to one with CarRacing's teacher heading; "
@@ -413,7 +435,12 @@ def report(m: dict) -> str:
         lines += ["## Closed loop on unseen tracks\n",
                   f"{len(cl['agent']['drives'])} tracks, {c['drive_steps']}-step limit, the teacher's speed control.\n",
                   "| driver | mean reward | tiles visited |", "|---|---|---|",
-                  f"| agent (LBIHDR) | {cl['agent']['mean_reward']:.0f} | {cl['agent']['mean_tiles_fraction']:.1%} |",
+                  f"| agent (LBIHDR, {c['attend_neighbors']} states / {c['heading_neighbors']} prototypes) | "
+                  f"{cl['agent']['mean_reward']:.0f} | {cl['agent']['mean_tiles_fraction']:.1%} |"]
+        if "agent_nearest_state" in cl:
+            near = cl["agent_nearest_state"]
+            lines.append(f"| agent (LBIHDR), nearest state only | {near['mean_reward']:.0f} | {near['mean_tiles_fraction']:.1%} |")
+        lines += [
                   f"| teacher (no noise) | {cl['teacher']['mean_reward']:.0f} | {cl['teacher']['mean_tiles_fraction']:.1%} |"]
         for name, row in cl.get("peers", {}).items():
             lines.append(f"| {name}, trained on the same frames | {row['status']} | |" if "status" in row else

@@ -775,6 +775,7 @@ layer-2 neurons for the pathway.
 | top-down connections | {_pm(td['on'], td['on_std'])} | {_pm(td['off'], td['off_std'])} | {100 * (td['on'] - td['off']):+.2f} | +6.35 (journal version) |
 | sparse coding | {_pm(sc['on'], sc['on_std'])} | {_pm(sc['off'], sc['off_std'])} | {100 * (sc['on'] - sc['off']):+.2f} | +16.35 / +10.21 per class (10-fold CV) |
 {_tied_row(m)}
+
 In the last row, "on" is the default: layer 2's top-down weights are the
 motor's bottom-up weights, transposed, as in Alg. 1; "off" lets each layer
 learn its own.
