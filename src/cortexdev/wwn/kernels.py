@@ -24,20 +24,28 @@ WINDOW_WINNER, GLOBAL_WINNER = 0, 1
 def windows_of(image, size, center, normalize, out):
     """All size x size windows of ``image`` (stagger 1), flattened, optionally mean-centred and scaled to unit length."""
     n_pos = image.shape[0] - size + 1
+    m = size * size
     for r in range(n_pos):
         for c in range(n_pos):
             p = r * n_pos + c
             k = 0
+            total = 0.0
+            squares = 0.0
             for a in range(size):
                 for b in range(size):
-                    out[p, k] = image[r + a, c + b]
+                    v = image[r + a, c + b]
+                    out[p, k] = v
+                    total += v
+                    squares += v * v
                     k += 1
-            if center:
-                out[p] -= out[p].mean()
+            mean = total / m if center else 0.0
+            scale = 1.0
             if normalize:
-                norm = np.sqrt(np.dot(out[p], out[p]))
-                if norm > 0.0:
-                    out[p] /= norm
+                norm = np.sqrt(max(squares - m * mean * mean, 0.0))
+                scale = 1.0 / norm if norm > 0.0 else 1.0
+            if center or normalize:
+                for k in range(m):
+                    out[p, k] = (out[p, k] - mean) * scale
 
 
 @njit(cache=True, fastmath=True)
@@ -75,6 +83,37 @@ def v2_bottom_up(image, W, w_norm, size, depth, center, out):
                         dot += w[base + b] * row[b]
                         w_sum += w[base + b]
                 out[i] = (dot - mean * w_sum) / (w_norm[i] * x_norm)
+
+
+@njit(cache=True)
+def window_stats(images, size, center, mean, norm):
+    """Per image and window position: the window's mean (0 without centring) and its centred norm.
+
+    One integral image per image (no batch-sized temporaries); ``mean`` and
+    ``norm`` are (n, n_pos, n_pos).
+    """
+    n, side = images.shape[0], images.shape[1]
+    n_pos = side - size + 1
+    k = size * size
+    total = np.zeros((side + 1, side + 1))
+    squares = np.zeros((side + 1, side + 1))
+    for t in range(n):
+        for a in range(side):
+            row_total = 0.0
+            row_squares = 0.0
+            for b in range(side):
+                v = images[t, a, b]
+                row_total += v
+                row_squares += v * v
+                total[a + 1, b + 1] = total[a, b + 1] + row_total
+                squares[a + 1, b + 1] = squares[a, b + 1] + row_squares
+        for r in range(n_pos):
+            for c in range(n_pos):
+                s1 = total[r + size, c + size] - total[r, c + size] - total[r + size, c] + total[r, c]
+                s2 = squares[r + size, c + size] - squares[r, c + size] - squares[r + size, c] + squares[r, c]
+                m = s1 / k if center else 0.0
+                mean[t, r, c] = m
+                norm[t, r, c] = np.sqrt(max(s2 - k * m * m, 0.0))
 
 
 @njit(cache=True)

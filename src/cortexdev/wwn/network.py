@@ -347,21 +347,16 @@ class WhereWhatNetwork(BaseEstimator):
         n, side = len(images), self.input_size
         s, n_pos, depth = self.object_size, self.n_positions, self.v2_depth
         W = self.v2_.bottom_up_.reshape(n_pos, n_pos, depth, s, s)
-        W_pad = np.zeros((n_pos, s, side, n_pos, depth))
+        W_pad = np.zeros((n_pos, s, side, n_pos, depth), dtype=np.float32)
         for c in range(n_pos):
             W_pad[:, :, c : c + s, c, :] = W[:, c].transpose(0, 2, 3, 1)
-        W_pad = W_pad.reshape(n_pos, s * side, n_pos * depth).astype(np.float32)
+        W_pad = W_pad.reshape(n_pos, s * side, n_pos * depth)
         w_norm = np.linalg.norm(W, axis=(3, 4)).reshape(n_pos, n_pos * depth)
         w_sum = W.sum(axis=(3, 4)).reshape(n_pos, n_pos * depth)
         flat = images.reshape(n, side * side).astype(np.float32)
-        # Window sums and sums of squares from integral images.
-        sums = []
-        for values in (images, images**2):
-            integral = np.pad(values.cumsum(1).cumsum(2), ((0, 0), (1, 0), (1, 0)))
-            sums.append(integral[:, s:, s:] - integral[:, :-s, s:] - integral[:, s:, :-s] + integral[:, :-s, :-s])
-        k = s * s
-        mean = sums[0] / k if self.center_windows else np.zeros_like(sums[0])
-        x_norm = np.sqrt(np.maximum(sums[1] - k * mean**2, 0.0))  # (n, n_pos, n_pos)
+        # Window means and centred norms, from one integral image per image.
+        mean, x_norm = np.empty((n, n_pos, n_pos)), np.empty((n, n_pos, n_pos))
+        kernels.window_stats(images, s, bool(self.center_windows), mean, x_norm)
         out = np.empty((n, n_pos, n_pos * depth))
         for r in range(n_pos):
             dots = flat[:, r * side : (r + s) * side] @ W_pad[r]  # (n, n_pos * depth)
