@@ -153,7 +153,7 @@ def test_cli_table_and_drive_end_to_end(tmp_path):
         methods = metrics["table_2_1"][protocol]["methods"]
         assert np.isfinite(methods["LBIHDR"]["rms_deg"]) and np.isfinite(methods["IHDR"]["rms_deg"])
         assert "linear (ridge)" in methods and "CNN (ALVINN-style)" in methods
-        assert np.isfinite(methods["LBIHDR, nearest state only"]["rms_deg"])  # the dissertation's retrieval beside
+        assert np.isfinite(methods["LBIHDR, 80 states / 5 prototypes"]["rms_deg"])  # the averaging agents beside
     assert metrics["convergence"]["speedup"] >= 3
     assert {"report.md", "table_2_1.png", "convergence.png", "held_out_headings.png", "agent.safetensors"} <= {
         p.name for p in out.iterdir()}
@@ -166,7 +166,7 @@ def test_cli_table_and_drive_end_to_end(tmp_path):
     assert result.exit_code == 0, result.output
     closed = json.loads((out / "metrics.json").read_text())["closed_loop"]
     assert closed["agent"]["drives"][0]["steps"] == 15 and 0 <= closed["teacher"]["mean_tiles_fraction"] <= 1
-    assert closed["agent_nearest_state"]["drives"][0]["steps"] == 15
+    assert closed["agent_averaged"]["drives"][0]["steps"] == 15
     ridge = closed["peers"]["linear (ridge)"]
     assert ridge["drives"][0]["steps"] == 15 and ridge["drives"][0]["track_seed"] == closed["agent"]["drives"][0]["track_seed"]
     assert "CNN (ALVINN-style)" in closed["peers"] and "linear (ridge)" in (out / "report.md").read_text()

@@ -329,8 +329,8 @@ def _run_navigation(config, out: Path) -> None:
                       + "".join(f", {name} " + (row["status"] if "status" in row else
                                                  f"{row['mean_reward']:.0f} ({row['mean_tiles_fraction']:.1%} tiles)")
                                 for name, row in cl.get("peers", {}).items())
-                      + (f", nearest-state agent {cl['agent_nearest_state']['mean_reward']:.0f}"
-                         if "agent_nearest_state" in cl else ""))
+                      + (f", agent ({cl['agent_averaged']['name']}) {cl['agent_averaged']['mean_reward']:.0f}"
+                         if "agent_averaged" in cl else ""))
     console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
 
 
@@ -343,8 +343,8 @@ def navigation_table(
     recordings: Path = typer.Option(None, help="Use these recorded tracks (navigation collect) instead of recording."),
     cnn: bool = typer.Option(True, help="Train the CNN peer (needs torch)."),
     drive_tracks: int = typer.Option(0, min=0, help="Also drive this many unseen tracks in closed loop."),
-    attend_neighbors: int = typer.Option(80, min=1, help="Nearest states whose boundary types are averaged (1: nearest)."),
-    heading_neighbors: int = typer.Option(5, min=1, help="Nearest heading prototypes averaged (1: nearest)."),
+    attend_neighbors: int = typer.Option(1, min=1, help="Nearest states whose boundary types are averaged (1: nearest)."),
+    heading_neighbors: int = typer.Option(1, min=1, help="Nearest heading prototypes averaged (1: nearest)."),
     seed: int = typer.Option(0, help="Seeds the tracks, the agents and the peers."),
 ) -> None:
     """Table 2.1: heading error of IHDR and LBIHDR agents beside ridge and CNN peers; Figs. 2.9-2.11."""
@@ -364,8 +364,8 @@ def navigation_drive(
     drive_tracks: int = typer.Option(10, min=1, help="Unseen tracks driven."),
     drive_steps: int = typer.Option(1000, min=1, help="Step limit of each drive."),
     cnn: bool = typer.Option(True, help="Also drive the CNN peer (needs torch); the ridge peer always drives."),
-    attend_neighbors: int = typer.Option(80, min=1, help="Nearest states whose boundary types are averaged (1: nearest)."),
-    heading_neighbors: int = typer.Option(5, min=1, help="Nearest heading prototypes averaged (1: nearest)."),
+    attend_neighbors: int = typer.Option(1, min=1, help="Nearest states whose boundary types are averaged (1: nearest)."),
+    heading_neighbors: int = typer.Option(1, min=1, help="Nearest heading prototypes averaged (1: nearest)."),
     seed: int = typer.Option(0, help="Seeds the tracks and the agent."),
 ) -> None:
     """Closed loop: the agent trained on recorded tracks drives unseen ones, beside the teacher and the peers."""

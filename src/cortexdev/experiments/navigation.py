@@ -73,13 +73,14 @@ class Config:
     """k of the agent's prototype updating queues."""
     heading_tolerance: float = 0.01
     """Radians: the teacher imposes the heading when the retrieved one is further off (step 10)."""
-    heading_neighbors: int = 5
+    heading_neighbors: int = 1
     """Nearest prototypes the heading tree averages (1: the dissertation's nearest one)."""
-    attend_neighbors: int = 80
-    """Nearest states whose boundary types the heading tree reads, averaged (1: the nearest state's).
-    80 and 5 were chosen on other tracks (seed 1, see the report), among 1-80 and 1-10."""
-    nearest_rows: bool = True
-    """Also fill Table 2.1 with agents that retrieve only the nearest state and prototype (1 and 1)."""
+    attend_neighbors: int = 1
+    """Nearest states whose boundary types the heading tree reads, averaged (1: the nearest state's)."""
+    averaged: tuple | None = (80, 5)
+    """Also fill Table 2.1 with, and drive, agents that average the boundary types of this many nearest
+    states and the headings of this many nearest prototypes (chosen on seed-1 tracks, see the report);
+    None: no such rows."""
     ridge_alpha: float = 10.0
     """Penalty of the linear baseline."""
     cnn: bool = True
@@ -175,14 +176,15 @@ def train_agents(train: list[dict], config: Config) -> dict[str, NavigationAgent
         for track, actions in zip(train, attended):
             agent.learn_overt(actions, track["path"], track["heading"])
         agents[name] = agent
-    if config.nearest_rows and (config.attend_neighbors, config.heading_neighbors) != (1, 1):
-        attended = [covert.attend(track["view"]) for track in train]
+    if config.averaged is not None and tuple(config.averaged) != (config.attend_neighbors, config.heading_neighbors):
+        states, prototypes = config.averaged
+        averaging = copy.deepcopy(covert).set_params(attend_neighbors=states, heading_neighbors=prototypes)
+        attended = [averaging.locate(track["view"]) for track in train]
         for name, kind in HEADING_TREES.items():
-            agent = copy.deepcopy(covert)
-            agent.set_params(heading_tree=kind, attend_neighbors=1, heading_neighbors=1)
+            agent = copy.deepcopy(averaging).set_params(heading_tree=kind)
             for track, actions in zip(train, attended):
                 agent.learn_overt(actions, track["path"], track["heading"])
-            agents[f"{name}, nearest state only"] = agent
+            agents[f"{name}, {states} states / {prototypes} prototypes"] = agent
     return agents
 
 
@@ -322,10 +324,11 @@ def run(config: Config = Config(), progress: Callable[[str], None] | None = None
         progress("closed loop: teacher on the same tracks")
         metrics["closed_loop"] = {"agent": agent_drive, "teacher": closed_loop(None, unseen, config),
                                   "peers": _drive_peers(tracks, unseen, config, progress), "target_mean_reward": 700}
-        nearest = agents.get("LBIHDR, nearest state only")
-        if nearest is not None:
-            progress("closed loop: the nearest-state agent")
-            metrics["closed_loop"]["agent_nearest_state"] = closed_loop(nearest, unseen, config)
+        averaged = [name for name in agents if name.startswith("LBIHDR, ")]
+        if averaged:
+            progress(f"closed loop: the agent {averaged[0][8:]}")
+            metrics["closed_loop"]["agent_averaged"] = dict(closed_loop(agents[averaged[0]], unseen, config),
+                                                            name=averaged[0])
     metrics["seconds"] = time.perf_counter() - start
     return Result(config, metrics, None if agents is None else agents["LBIHDR"], held_out, convergence_result)
 
@@ -414,12 +417,13 @@ def report(m: dict) -> str:
             "Covert behaviour (largest-Q boundary type of the nearest state vs ground truth, test frames): " + ", ".join(
             f"{p} {t[p]['covert']['accuracy']:.1%} (majority type {t[p]['covert']['majority_rate']:.1%})"
             for p in PROTOCOLS) + ".", "",
-            f"The agent reads each window as the mean boundary type of its {c['attend_neighbors']} nearest states and "
-            f"answers with the mean heading of the heading tree's {c['heading_neighbors']} nearest prototypes. These two "
-            "numbers were chosen on other recordings (seed 1; five tracks, one where the car turned round left out, "
-            "three trained and two held out) by LBIHDR's mean of the two disjoint errors, among (states, prototypes) = "
-            "(1, 1), (5, 1), (10, 1), (20, 1), (5, 5), (10, 5), (20, 5), (40, 5), (80, 5), (40, 10), (80, 10). "
-            "The rows \"nearest state only\" are the dissertation's retrieval (1, 1), trained on the same covert level.",
+            f"The agent reads each window as the mean boundary type of its {c['attend_neighbors']} nearest state(s) and "
+            f"answers with the mean heading of the heading tree's {c['heading_neighbors']} nearest prototype(s) "
+            "(1 and 1: the dissertation's retrieval). The rows \"N states / M prototypes\" average instead, on the "
+            "same covert level; N and M were chosen on other recordings (seed 1; five tracks, one where the car "
+            "turned round left out, three trained and two held out) by LBIHDR's mean of the two disjoint errors, "
+            "among (N, M) = (1, 1), (5, 1), (10, 1), (20, 1), (5, 5), (10, 5), (20, 5), (40, 5), (80, 5), (40, 10), "
+            "(80, 10). Averaging lowers the heading error, but see the closed loop below.",
             "",
             "The agent's test time covers the six window queries and the heading tree, one frame at a time.",
             "The dissertation's disjoint test is the 1-in-6 protocol. Its 4000 frames at 4 Hz from one "
@@ -435,11 +439,10 @@ def report(m: dict) -> str:
         lines += ["## Closed loop on unseen tracks\n",
                   f"{len(cl['agent']['drives'])} tracks, {c['drive_steps']}-step limit, the teacher's speed control.\n",
                   "| driver | mean reward | tiles visited |", "|---|---|---|",
-                  f"| agent (LBIHDR, {c['attend_neighbors']} states / {c['heading_neighbors']} prototypes) | "
-                  f"{cl['agent']['mean_reward']:.0f} | {cl['agent']['mean_tiles_fraction']:.1%} |"]
-        if "agent_nearest_state" in cl:
-            near = cl["agent_nearest_state"]
-            lines.append(f"| agent (LBIHDR), nearest state only | {near['mean_reward']:.0f} | {near['mean_tiles_fraction']:.1%} |")
+                  f"| agent (LBIHDR) | {cl['agent']['mean_reward']:.0f} | {cl['agent']['mean_tiles_fraction']:.1%} |"]
+        if "agent_averaged" in cl:
+            avg = cl["agent_averaged"]
+            lines.append(f"| agent ({avg['name']}) | {avg['mean_reward']:.0f} | {avg['mean_tiles_fraction']:.1%} |")
         lines += [
                   f"| teacher (no noise) | {cl['teacher']['mean_reward']:.0f} | {cl['teacher']['mean_tiles_fraction']:.1%} |"]
         for name, row in cl.get("peers", {}).items():
