@@ -443,8 +443,7 @@ def report(m: dict) -> str:
         if "agent_averaged" in cl:
             avg = cl["agent_averaged"]
             lines.append(f"| agent ({avg['name']}) | {avg['mean_reward']:.0f} | {avg['mean_tiles_fraction']:.1%} |")
-        lines += [
-                  f"| teacher (no noise) | {cl['teacher']['mean_reward']:.0f} | {cl['teacher']['mean_tiles_fraction']:.1%} |"]
+        lines.append(f"| teacher (no noise) | {cl['teacher']['mean_reward']:.0f} | {cl['teacher']['mean_tiles_fraction']:.1%} |")
         for name, row in cl.get("peers", {}).items():
             lines.append(f"| {name}, trained on the same frames | {row['status']} | |" if "status" in row else
                          f"| {name}, trained on the same frames | {row['mean_reward']:.0f} | {row['mean_tiles_fraction']:.1%} |")

@@ -146,8 +146,8 @@ class NavigationAgent(BaseEstimator):
     """
 
     def __init__(self, n_neighbors=5, merge_threshold=0.0, heading_tree="lbihdr", heading_merge_threshold=0.0,
-                 heading_tolerance=0.01, heading_neighbors=1, attend_neighbors=1, capacity=200, n_clusters=6, discount=0.1, temperature=None,
-                 random_state=None):
+                 heading_tolerance=0.01, heading_neighbors=1, attend_neighbors=1, capacity=200, n_clusters=6,
+                 discount=0.1, temperature=None, random_state=None):
         self.n_neighbors = n_neighbors
         self.heading_neighbors = heading_neighbors
         self.attend_neighbors = attend_neighbors
