@@ -8,6 +8,7 @@ from typer.testing import CliRunner
 from cortexdev import io
 from cortexdev.cli import app
 from cortexdev.data import natural_images, paper_objects, where_what_stimuli
+from cortexdev.data.fashion import FASHION_MNIST_DIR, fashion_mnist
 from cortexdev.wwn import WhereWhatNetwork
 from cortexdev.wwn.figures import class_statistics
 
@@ -231,3 +232,20 @@ def test_report_sets_the_cnn_peer_beside_the_network():
     assert cnn["n_test"] == result.metrics["n_test"]
     text = report(result.metrics)
     assert "two-head CNN" in text and f"{cnn['n_parameters']:,}" in text
+
+
+@pytest.mark.skipif(not FASHION_MNIST_DIR.is_dir(), reason="Debian package dataset-fashion-mnist is not installed")
+def test_learns_a_second_object_set():
+    """Any five 21x21 objects: the first test item of Fashion-MNIST classes 0-4, two epochs, held-out backgrounds."""
+    from skimage.transform import resize
+
+    images, labels = fashion_mnist(split="test")
+    items = np.array([images[np.flatnonzero(labels == c)[0]] for c in range(5)], dtype=np.float64) / 255.0
+    objects = resize(items, (5, 21, 21), anti_aliasing=True)
+    net = WhereWhatNetwork(n_types=5, random_state=0)
+    for epoch in range(2):
+        net.partial_fit(*where_what_stimuli(objects, natural_images("train"), rng=epoch))
+    scores = net.evaluate(*where_what_stimuli(objects, natural_images("test"), rng=99))
+    # Measured: 90.5 % and 0.92 px; chance is 20 % and about 10 px.
+    assert scores["free"]["recognition"] > 0.8
+    assert scores["free"]["position_error_px"] < 1.5
