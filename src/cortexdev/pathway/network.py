@@ -34,9 +34,10 @@ Alg. 1 ties each layer-2 top-down weight to the matching layer-3 bottom-up
 weight (``w_t[i, j] = w_b^(3)[j, i]``), and so does the default
 ``tied_weights=True``: once layer 2 is set up (below), at every sample its
 top-down pre-response reads the motor's bottom-up weights, transposed, and
-the motor learns sample by sample, in one compiled kernel. With ``tied_weights=False`` each layer keeps
-its own weights, both amnesic averages of the same co-occurrence of layer-2
-firing and motor, as :class:`InPlaceLayer` learns them.
+the motor learns sample by sample, in one compiled kernel. With
+``tied_weights=False`` each layer keeps its own weights, both amnesic
+averages of the same co-occurrence of layer-2 firing and motor, as
+:class:`InPlaceLayer` learns them.
 """
 
 from __future__ import annotations
@@ -292,7 +293,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
                 L2.top_down_ = np.ascontiguousarray(L3.bottom_up_.T)
         else:
             if n_init < len(S):
-                responses[n_init:] = L2.update(S[n_init:], Z if Z is None else Z[n_init:])
+                responses[n_init:] = L2.update(S[n_init:], None if Z is None else Z[n_init:])
             # Layer 3 learns from layer 2's training responses; the motor is imposed (y3 = m).
             L3.learn(responses, response=motor, firing=motor.astype(bool))
         self.n_samples_seen_ += len(S)
