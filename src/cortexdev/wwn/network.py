@@ -98,8 +98,8 @@ class WhereWhatNetwork(BaseEstimator):
         pre-response is a cosine either way, but unnormalised, a neuron's
         weights are an average dominated by its high-contrast samples: on the
         paper task high-contrast objects then claim most V2 neurons and the
-        others are recognised less often (30 epochs: 93.3 % unnormalised,
-        96.3 % normalised).
+        others are recognised less often (10 epochs: 92.3 % unnormalised,
+        95.5 % normalised).
     pulvinar_winner : {"window", "global"}
         "window" (default): under the pulvinar the V2 winner is the best
         mixed pre-response inside the pulvinar window. "global": Eq. 5.4-5.5
