@@ -457,16 +457,14 @@ def run(config: Config = Config(), progress: Callable[[str], None] | None = None
         summary["class_labels"] = {name: list(labels) for name, labels in other_scene.classes}
         m["class_sets"][other] = {"data": summary, **table_4_3(coder, config, other_data, progress, f" ({other})")}
 
-    off = evaluate(lambda: _make("pathway", coder, config, top_down=False), "pathway", X, y, disjoint, len(names))
-    m["top_down"] = {"on": table["pathway"]["accuracy_mean"], "off": off["accuracy_mean"], "on_std": table["pathway"]["accuracy_std"], "off_std": off["accuracy_std"]}
-    progress("ablation: top-down off")
-    raw = evaluate(lambda: _make("pathway", coder, config, sparse_coding=False), "pathway", X, y, disjoint, len(names))
-    m["sparse_coding"] = {"on": table["pathway"]["accuracy_mean"], "off": raw["accuracy_mean"], "on_std": table["pathway"]["accuracy_std"], "off_std": raw["accuracy_std"]}
-    progress("ablation: sparse coding off")
-    untied = evaluate(lambda: _make("pathway", coder, config, tied_weights=False), "pathway", X, y, disjoint, len(names))
-    m["tied_weights"] = {"on": table["pathway"]["accuracy_mean"], "off": untied["accuracy_mean"],
-                         "on_std": table["pathway"]["accuracy_std"], "off_std": untied["accuracy_std"]}
-    progress("ablation: untied weights")
+    # Ablations: each switch flipped from the default on the same folds; "on" is the default's Table 4.3 row.
+    on = table["pathway"]
+    for key, change, label in (("top_down", {"top_down": False}, "top-down off"),
+                               ("sparse_coding", {"sparse_coding": False}, "sparse coding off"),
+                               ("tied_weights", {"tied_weights": False}, "untied weights")):
+        off = evaluate(lambda change=change: _make("pathway", coder, config, **change), "pathway", X, y, disjoint, len(names))
+        m[key] = {"on": on["accuracy_mean"], "off": off["accuracy_mean"], "on_std": on["accuracy_std"], "off_std": off["accuracy_std"]}
+        progress(f"ablation: {label}")
 
     m["continual"] = continual(coder, config, progress)
     m["seconds"] = time.perf_counter() - start
@@ -700,12 +698,12 @@ test the claim and is not reported."""
     return text
 
 
-def _tied_row(m: dict) -> str:
-    t = m.get("tied_weights")
-    if t is None:
+def _ablation_row(name: str, a: dict | None, dissertation: str) -> str:
+    """One row of the ablation table ("" for a switch this run did not measure)."""
+    if a is None:
         return ""
-    return (f"| tied weights (Alg. 1) | {_pm(t['on'], t['on_std'])} | {_pm(t['off'], t['off_std'])} | "
-            f"{100 * (t['on'] - t['off']):+.2f} | — |")
+    return (f"| {name} | {_pm(a['on'], a['on_std'])} | {_pm(a['off'], a['off_std'])} | "
+            f"{100 * (a['on'] - a['off']):+.2f} | {dissertation} |")
 
 
 def report(m: dict) -> str:
@@ -772,9 +770,9 @@ layer-2 neurons for the pathway.
 
 | switch | on (%) | off (%) | gain (points) | dissertation |
 |---|---|---|---|---|
-| top-down connections | {_pm(td['on'], td['on_std'])} | {_pm(td['off'], td['off_std'])} | {100 * (td['on'] - td['off']):+.2f} | +6.35 (journal version) |
-| sparse coding | {_pm(sc['on'], sc['on_std'])} | {_pm(sc['off'], sc['off_std'])} | {100 * (sc['on'] - sc['off']):+.2f} | +16.35 / +10.21 per class (10-fold CV) |
-{_tied_row(m)}
+{_ablation_row("top-down connections", td, "+6.35 (journal version)")}
+{_ablation_row("sparse coding", sc, "+16.35 / +10.21 per class (10-fold CV)")}
+{_ablation_row("tied weights (Alg. 1)", m.get("tied_weights"), "—")}
 
 In the last row, "on" is the default: layer 2's top-down weights are the
 motor's bottom-up weights, transposed, as in Alg. 1; "off" lets each layer
