@@ -60,6 +60,20 @@ def test_stimuli_are_seeded_and_validated(paper):
         where_what_stimuli(objects, [np.ones((30, 30))])
 
 
+def test_stimuli_name_each_background_photograph_without_changing_the_draws(paper):
+    objects = paper[0]
+    flat = [np.full((50, 60), v) for v in (0.1, 0.5, 0.9)]
+    X, P, T, sources = where_what_stimuli(objects, flat, n=200, rng=4, return_backgrounds=True)
+    for x, y in zip((X, P, T), where_what_stimuli(objects, flat, n=200, rng=4)):
+        np.testing.assert_array_equal(x, y)
+    assert sources.dtype == np.int64 and set(np.unique(sources)) == {0, 1, 2}
+    outside = np.ones(X.shape, dtype=bool)
+    for i, (r, c) in enumerate(P):
+        outside[i, r : r + 21, c : c + 21] = False
+    # Every pixel outside the pasted square is its own photograph's grey.
+    np.testing.assert_array_equal(np.where(outside, X, np.nan)[outside], np.repeat(np.array([0.1, 0.5, 0.9])[sources], outside.reshape(200, -1).sum(1)))
+
+
 # ------------------------------------------------------------ the network
 def test_v2_bottom_up_equals_a_naive_per_neuron_cosine(trained):
     net, (X, _, _) = trained
@@ -196,6 +210,10 @@ def test_wwn_command_writes_metrics_and_figures(tmp_path):
     # The per-type rates average (equal counts per type) to the last epoch's recognition.
     assert np.mean(list(errors["recognition_per_type"].values())) == pytest.approx(epoch["free"]["recognition"])
     assert sum(errors["errors_by_predicted_type"].values()) == errors["n_errors"]
+    per_background = errors["recognition_per_background"]
+    assert set(per_background) == set(metrics["backgrounds"]["test"])
+    assert min(per_background.values()) <= epoch["free"]["recognition"] <= max(per_background.values())
+    assert "Recognition per test background" in (tmp_path / "report.md").read_text()
     for name in ("performance.png", "class_maps.png", "v2_bottom_up_depth1.png", "it_crs.png", "report.md"):
         assert (tmp_path / name).stat().st_size > 500
 

@@ -39,6 +39,7 @@ def where_what_stimuli(
     input_size: int = 40,
     n: int | None = None,
     rng=None,
+    return_backgrounds: bool = False,
 ):
     """Images of one object at one position on a natural background (§5.8, Fig. 5.9).
 
@@ -59,6 +60,9 @@ def where_what_stimuli(
         Number of stimuli. None gives every (type, position) pair once, in a
         random order: one epoch of §5.8 (5 x 20 x 20 = 2 000 with defaults).
     rng : numpy Generator or int seed
+    return_backgrounds : bool
+        Also return which photograph each background was cut from. The
+        random draws are the same either way.
 
     Returns
     -------
@@ -66,6 +70,8 @@ def where_what_stimuli(
     positions : (N, 2) int64
         (row, col) of the object's top-left corner, 0 .. input_size - s.
     types : (N,) int64
+    backgrounds : (N,) int64
+        Only with ``return_backgrounds``: the index into ``backgrounds`` of each image's photograph.
     """
     stacks = _as_instances(objects, "objects")
     mask_stacks = None
@@ -122,6 +128,8 @@ def where_what_stimuli(
     samples = np.arange(N)[:, None, None]
     region = images[samples, rows, cols]
     images[samples, rows, cols] = np.where(cover, patches, region)
+    if return_backgrounds:
+        return images, positions, types, which.astype(np.int64)
     return images, positions, types
 
 

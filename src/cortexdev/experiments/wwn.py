@@ -116,10 +116,12 @@ def run(config: Config = Config(), progress: Callable[[int, dict], None] | None 
     else:
         test_objects, test_masks = objects, masks
     n_pos = 40 - 21 + 1
-    test = where_what_stimuli(
+    *test, test_sources = where_what_stimuli(
         test_objects, test_bg, masks=test_masks if config.masks else None,
         n=None if config.n_test_instances == 1 else config.n_test_instances * len(names) * n_pos**2, rng=rng,
+        return_backgrounds=True,
     )
+    test = tuple(test)
     net = WhereWhatNetwork(n_types=len(names), random_state=config.seed, **config.network)
     epochs = []
     for epoch in range(1, config.epochs + 1):
@@ -136,7 +138,7 @@ def run(config: Config = Config(), progress: Callable[[int, dict], None] | None 
     metrics = {
         "config": asdict(config),
         "objects": names,
-        "errors": error_analysis(net, test, names),
+        "errors": error_analysis(net, test, names, test_sources, natural_image_names("test")),
         "backgrounds": {"train": natural_image_names("train"), "test": natural_image_names("test")},
         "n_test": int(len(test[0])),
         "epochs": epochs,
@@ -157,13 +159,15 @@ def run(config: Config = Config(), progress: Callable[[int, dict], None] | None 
     return Result(config, net, names, metrics)
 
 
-def error_analysis(net: WhereWhatNetwork, test, names) -> dict:
+def error_analysis(net: WhereWhatNetwork, test, names, sources=None, background_names=None) -> dict:
     """Free viewing after the last epoch: recognition per type, and where the attended V2 neuron of each error was.
 
     An error whose attended neuron lies more than 2 px (Chebyshev) from the
     object is a false match elsewhere in the image: some neuron's weights fit
     a window of background and part of the object better than any neuron
-    near the object fits the object.
+    near the object fits the object. With ``sources`` (each test image's
+    background photograph, an index into ``background_names``), recognition
+    per background photograph too.
     """
     images, positions, types = test
     pred = net.predict(images)
@@ -176,6 +180,9 @@ def error_analysis(net: WhereWhatNetwork, test, names) -> dict:
         "errors_attending_far": float(np.mean(far[wrong])) if wrong.any() else 0.0,
         "correct_attending_far": float(np.mean(far[~wrong])) if (~wrong).any() else 0.0,
         "errors_by_predicted_type": {name: int(np.sum(pred.types[wrong] == t)) for t, name in enumerate(names)},
+        **({} if sources is None else {"recognition_per_background": {
+            name: float(np.mean(~wrong[sources == k])) for k, name in enumerate(background_names) if np.any(sources == k)
+        }}),
     }
 
 
@@ -248,6 +255,14 @@ def report(m: dict, variants: dict | None = None) -> str:
             "weights fit a window of background and part of the object better than any neuron near the object fits "
             f"the object. The wrong answers name: {predicted or 'none'}.",
         ]
+        per_background = errors.get("recognition_per_background")
+        if per_background:
+            lines += [
+                "",
+                "Recognition per test background: "
+                + ", ".join(f"{name} {rate:.1%}" for name, rate in per_background.items())
+                + ".",
+            ]
     cnn = m.get("baseline_cnn")
     if cnn:
         c3 = cnn["epochs"][min(2, len(cnn["epochs"]) - 1)]
