@@ -154,6 +154,8 @@ def test_cli_table_and_drive_end_to_end(tmp_path):
         assert np.isfinite(methods["LBIHDR"]["rms_deg"]) and np.isfinite(methods["IHDR"]["rms_deg"])
         assert "linear (ridge)" in methods and "CNN (ALVINN-style)" in methods
         assert np.isfinite(methods["LBIHDR, 80 states / 5 prototypes"]["rms_deg"])  # the averaging agents beside
+        assert np.isfinite(methods["linear (ridge) on the agent's road vector"]["rms_deg"])
+        assert np.isfinite(methods["linear (ridge) on the road vector, 80 states"]["rms_deg"])
     assert metrics["convergence"]["speedup"] >= 3
     assert {"report.md", "table_2_1.png", "convergence.png", "held_out_headings.png", "agent.safetensors"} <= {
         p.name for p in out.iterdir()}
@@ -205,3 +207,18 @@ def test_attend_neighbors_average_the_nearest_states_types(tracks):
         _fit(train, attend_neighbors=0)
     with pytest.raises(ValueError, match="0..4"):
         one.learn_overt(np.full((2, 6), 4.5), test["path"][:2], test["heading"][:2])
+
+
+def test_road_vector_peer_is_ridge_on_the_heading_trees_input(agent, tracks):
+    """The peer reads exactly what the heading tree reads: road_vector(locate(views), paths)."""
+    from sklearn.linear_model import Ridge
+
+    from cortexdev.navigation.baselines import RoadVectorHeading
+
+    train, test = tracks
+    peer = RoadVectorHeading(agent, alpha=3.0).fit(train["view"], train["path"], train["heading"])
+    reference = Ridge(alpha=3.0).fit(road_vector(agent.locate(train["view"]), train["path"]), train["heading"])
+    np.testing.assert_allclose(peer.predict(test["view"], test["path"]),
+                               reference.predict(road_vector(agent.locate(test["view"]), test["path"])))
+    with pytest.raises(ValueError, match="paths must have shape"):
+        peer.predict(test["view"][:3], test["path"][:2])

@@ -13,7 +13,9 @@ rows of Table 2.1 differ only by the seventh tree. Protocols:
 - *held-out tracks*: the last ``n_test_tracks`` tracks held out whole.
 
 Beside them, on the same frames: ridge regression and an ALVINN-style CNN
-(:mod:`cortexdev.navigation.baselines`) on the view and the path. Error is
+(:mod:`cortexdev.navigation.baselines`) on the view and the path, and ridge
+regression on the heading tree's own input (each covert level's road vector
+and the path). Error is
 the RMS (Eq. 2.14) of the heading in degrees; test time is per frame, one
 frame at a time, the whole agent (six window queries + the heading tree).
 
@@ -211,6 +213,7 @@ def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, di
     train_views, train_paths, train_headings = (_stack(train, key) for key in ("view", "path", "heading"))
     peers, skipped = _peers(config)
     rows.update(skipped)
+    peers.update(_road_vector_peers(agents, config))
     for name, peer in peers.items():
         progress(f"{protocol}: {name}")
         start = time.perf_counter()
@@ -279,6 +282,17 @@ def _peers(config: Config) -> tuple[dict, dict]:
         except ImportError as error:
             skipped["CNN (ALVINN-style)"] = {"status": f"skipped: {error}"}
     return peers, skipped
+
+
+def _road_vector_peers(agents: dict, config: Config) -> dict:
+    """Ridge on each covert level's road vector: the heading trees' peer on identical input."""
+    from cortexdev.navigation.baselines import RoadVectorHeading
+
+    peers = {"linear (ridge) on the agent's road vector": RoadVectorHeading(agents["LBIHDR"], config.ridge_alpha)}
+    for name, agent in agents.items():
+        if name.startswith("LBIHDR, "):
+            peers[f"linear (ridge) on the road vector, {name[8:].split(' / ')[0]}"] = RoadVectorHeading(agent, config.ridge_alpha)
+    return peers
 
 
 def _drive_peers(tracks: list[dict], unseen: list[int], config: Config, progress) -> dict:
@@ -424,6 +438,11 @@ def report(m: dict) -> str:
             "turned round left out, three trained and two held out) by LBIHDR's mean of the two disjoint errors, "
             "among (N, M) = (1, 1), (5, 1), (10, 1), (20, 1), (5, 5), (10, 5), (20, 5), (40, 5), (80, 5), (40, 10), "
             "(80, 10). Averaging lowers the heading error, but see the closed loop below.",
+            "",
+            "The rows \"linear (ridge) on ... road vector\" fit a ridge regression to exactly what the heading "
+            "trees read (a covert level's six attended locations and the path): set beside the tree rows of the same "
+            "covert level, they separate what the tree loses from what reading each window as one of five boundary "
+            "types loses; the ridge and CNN on the view see the edges unquantised.",
             "",
             "The agent's test time covers the six window queries and the heading tree, one frame at a time.",
             "The dissertation's disjoint test is the 1-in-6 protocol. Its 4000 frames at 4 Hz from one "

@@ -7,6 +7,10 @@ teacher's heading (radians) by batch supervised learning.
 - :class:`LinearHeading`: ridge regression (scikit-learn) on the 38 400
   pixels and the 20 path numbers; with more pixels than frames, plain least
   squares interpolates the training set, so a small ridge penalty is used.
+- :class:`RoadVectorHeading`: ridge regression on the seventh tree's own
+  26-d input (the road vector from a trained agent's covert level, and the
+  path): the heading tree's peer on identical input, which separates what
+  the tree loses from what the five boundary types lose.
 - :class:`CNNHeading`: in the spirit of ALVINN (Pomerleau 1989): the view
   halved to 40×80, two strided 5×5 convolutions, a hidden layer that also
   receives the path, one output. PyTorch is optional and imported on use;
@@ -18,9 +22,9 @@ from __future__ import annotations
 import numpy as np
 from sklearn.linear_model import Ridge
 
-from cortexdev.navigation.agent import PATH_SCALE
+from cortexdev.navigation.agent import PATH_SCALE, road_vector
 
-__all__ = ["CNNHeading", "LinearHeading", "require_torch"]
+__all__ = ["CNNHeading", "LinearHeading", "RoadVectorHeading", "require_torch"]
 
 
 def _pixels(views) -> np.ndarray:
@@ -48,6 +52,32 @@ class LinearHeading:
         return np.hstack([pixels.reshape(len(pixels), -1), _path_inputs(paths, len(pixels))])
 
     def fit(self, views, paths, headings) -> "LinearHeading":
+        self.model_ = Ridge(alpha=self.alpha).fit(self._inputs(views, paths), np.asarray(headings, dtype=np.float64))
+        return self
+
+    def predict(self, views, paths) -> np.ndarray:
+        return self.model_.predict(self._inputs(views, paths))
+
+
+class RoadVectorHeading:
+    """Ridge regression of the heading on what the heading tree reads: the road vector and the path.
+
+    ``agent`` is a :class:`~cortexdev.navigation.agent.NavigationAgent` whose
+    covert level is trained; its :meth:`~cortexdev.navigation.agent.NavigationAgent.locate`
+    gives the six attended boundary locations of each frame, and
+    :func:`~cortexdev.navigation.agent.road_vector` the 26-d input.
+    """
+
+    def __init__(self, agent, alpha: float = 10.0):
+        self.agent = agent
+        self.alpha = alpha
+
+    def _inputs(self, views, paths) -> np.ndarray:
+        views = np.asarray(views)
+        _path_inputs(paths, len(views))  # the same shape check as the other peers
+        return road_vector(self.agent.locate(views), paths)
+
+    def fit(self, views, paths, headings) -> "RoadVectorHeading":
         self.model_ = Ridge(alpha=self.alpha).fit(self._inputs(views, paths), np.asarray(headings, dtype=np.float64))
         return self
 
