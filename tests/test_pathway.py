@@ -135,6 +135,25 @@ def test_chunked_partial_fit_equals_fit():
     np.testing.assert_array_equal(chunks.predict(X), whole.predict(X))
 
 
+def test_k_above_one_while_layer_2_is_set_up():
+    """The first samples have fewer than k set neurons: all of them fire, in one call or sample by sample."""
+    X, y = blobs(n=80)
+    X = np.abs(X) + 0.1  # positive inputs: every cosine between samples is positive
+    params = dict(grid=(4, 4), k=3, neighbourhood=None, sparse_coding=False)
+    for tied in (True, False):
+        whole = SensorimotorPathway(tied_weights=tied, **params).fit(X, y)
+        steps = SensorimotorPathway(tied_weights=tied, **params)
+        for part in (*np.split(np.arange(4), 4), np.arange(4, 80)):
+            steps.partial_fit(X[part], y[part], classes=[0, 1, 2])
+        np.testing.assert_allclose(steps.layer2_.bottom_up_, whole.layer2_.bottom_up_, atol=1e-10)
+        np.testing.assert_allclose(steps.layer3_.bottom_up_, whole.layer3_.bottom_up_, atol=1e-10)
+    first_two = np.flatnonzero(y != y[0])[:1].tolist()
+    pair = [0, *first_two]
+    model = SensorimotorPathway(tied_weights=False, **params).partial_fit(X[pair], y[pair], classes=[0, 1, 2])
+    # The second sample's motor neuron learned (rate 1 at age 1) a response in which both set neurons fire.
+    assert np.count_nonzero(model.layer3_.bottom_up_[np.searchsorted(model.classes_, y[pair[1]])]) == 2
+
+
 def test_new_class_gets_a_new_motor_neuron():
     X, y = blobs(n=240, n_classes=3)
     model = SensorimotorPathway(grid=(6, 6), sparse_coding=False)
