@@ -99,7 +99,7 @@ def test_pathway_command_end_to_end(tmp_path):
         [
             "pathway", "--out", str(out), "--n-filter-samples", "20000", "--n-filter-neurons", "80", "--n-filters", "64",
             "--environments", "4", "--sequences", "3", "--continual-sequences", "2", "--grid", "5", "--folds", "3",
-            "--compare-class-sets", "garments,ten",
+            "--compare-class-sets", "garments,ten", "--scene-seeds", "1",
         ],
     )  # fmt: skip
     assert result.exit_code == 0, result.output
@@ -123,3 +123,25 @@ def test_pathway_command_end_to_end(tmp_path):
     assert {"knn", "sgd_svm", "pathway"} <= {k for k, v in m["class_sets"]["ten"]["table_4_3"].items() if v.get("status") == "ok"}
     assert "Ten classes" in text
     assert "separation" in m["fig_4_7"]["sparse"] and "diagnostics" in m["fig_4_7"]
+    # Balanced accuracy is each fold's mean per-class recall; the majority rate sits beside it.
+    for name in ("pathway", "knn", "sgd_svm"):
+        row = m["table_4_3"][name]
+        np.testing.assert_allclose(row["balanced_accuracy_folds"], np.nanmean(np.array(row["per_class_folds"], dtype=float), axis=1))
+    assert 0.0 <= m["majority"]["accuracy_mean"] <= 1.0 and m["majority"] == m["class_sets"]["narrow"]["majority"]
+    assert "majority class of the training folds" in text and "balanced" in text
+    # Scene seeds: seed 0 is the main run, seed 1 new windows; the summary averages them.
+    seeds = m["scene_seeds"]
+    assert seeds["seeds"] == [0, 1] and set(seeds["class_sets"]) == {"narrow", "garments", "ten"}
+    narrow = seeds["class_sets"]["narrow"]
+    assert narrow["per_seed"][0]["pathway"]["accuracy"] == m["table_4_3"]["pathway"]["accuracy_mean"]
+    assert narrow["pathway"]["accuracy"]["mean"] == pytest.approx(np.mean([r["pathway"]["accuracy"] for r in narrow["per_seed"]]))
+    assert 0 <= narrow["pathway"]["beats_knn"] <= 2 and "Table 4.3 over scene seeds 0, 1" in text
+
+
+def test_majority_rate_answers_the_training_folds_majority():
+    from cortexdev.experiments.pathway import majority_rate
+
+    y = np.array([0, 0, 0, 1, 1, 1, 1, 0, 1, 1])
+    folds = [np.arange(0, 5), np.arange(5, 10)]
+    # Fold 1 trains on y[5:] (one 0, four 1s) -> answers 1 on y[:5]: 2/5; fold 2 trains on y[:5] (three 0s) -> 0: 1/5.
+    assert majority_rate(y, folds)["accuracy_folds"] == [0.4, 0.2]

@@ -166,6 +166,9 @@ def pathway(
         "garments", help="Comma-separated further class sets on which Table 4.3 is run too (e.g. garments,ten); empty for none."
     ),
     frame_interval: float = typer.Option(0.5, min=0.01, help="Seconds between the frames of a sequence (the pilot used 0.2)."),
+    scene_seeds: str = typer.Option(
+        "", help="Comma-separated further scene seeds (e.g. 1,2,3): Table 4.3 again on new windows of every class set, mean ± std over seeds; empty for none."
+    ),
     seed: int = typer.Option(0, help="Random seed."),
 ) -> None:
     """The in-place sensorimotor pathway (chapter 4): Table 4.3, Figs. 4.7, 4.10, 4.11, ablations, continual learning."""
@@ -178,11 +181,16 @@ def pathway(
     for name in (class_set, *others):
         if name not in CLASS_SETS:
             raise typer.BadParameter(f"unknown class set {name!r}; choose from {', '.join(CLASS_SETS)}")
+    try:
+        extra_seeds = tuple(int(value) for value in scene_seeds.split(",") if value.strip())
+    except ValueError:
+        raise typer.BadParameter(f"scene seeds must be comma-separated integers, got {scene_seeds!r}") from None
     base = experiment.Config()
     config = experiment.Config(
         scene=replace(base.scene, n_environments=environments, sequences_per_environment=sequences, frame_interval=frame_interval, seed=seed),
         class_set=class_set,
         compare_class_sets=others,
+        scene_seeds=extra_seeds,
         n_filter_samples=n_filter_samples,
         n_filter_neurons=n_filter_neurons,
         n_filters=n_filters,
@@ -191,7 +199,8 @@ def pathway(
         continual_sequences_per_environment=continual_sequences,
         seed=seed,
     )
-    steps = 14 + 4 * len([name for name in others if name != class_set])
+    n_sets = 1 + len([name for name in others if name != class_set])
+    steps = 14 + 4 * (n_sets - 1) + 4 * n_sets * len([s for s in extra_seeds if s != seed])
     with _progress() as progress:
         task = progress.add_task("sensorimotor pathway", total=steps)
         result = experiment.run(config, progress=lambda step: progress.update(task, advance=1, description=step))

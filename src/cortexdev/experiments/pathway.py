@@ -17,11 +17,16 @@ Evaluations:
   1-NN (L1), an incremental linear SVM (``SGDClassifier(loss="hinge")``, one
   ``partial_fit`` pass in time order), IHDR (``cortexdev.tree``, when it is
   there) and the pathway; baselines see pixels (3136), as in the dissertation.
+  Beside them: balanced accuracy (the mean per-class recall; the sets are
+  about 70 : 30) and the rate of always answering the training folds'
+  majority class.
 - Table 4.3 again on other class sets (``Config.compare_class_sets``), with
   the same filters and scene parameters: "garments" (footwear against the
   seven garment and bag classes, the pilot's set, on which the default
   "narrow" set was chosen afterwards) and "ten" (the ten Fashion-MNIST
   classes).
+- Table 4.3 again on other scene seeds (``Config.scene_seeds``): the same
+  filters, new simulated windows for every class set; mean ± std over seeds.
 - Ablations on the same folds: top-down on/off, sparse coding on/off, tied weights on/off.
 - Continual learning: train two classes, then only a third; the first two
   classes' accuracy before and after, for the pathway and the SGD baseline.
@@ -37,6 +42,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+from sklearn.metrics import balanced_accuracy_score
 
 from cortexdev.data import natural_images
 from cortexdev.pathway.filters import develop_filters
@@ -75,6 +81,9 @@ class Config:
     compare_class_sets: tuple = ("garments",)
     """Further class sets on which Table 4.3 (all four methods) is run too, same filters and scene
     parameters; "ten" adds the ten-class run. The report shows them beside the main set."""
+    scene_seeds: tuple = ()
+    """Further scene seeds: Table 4.3 again on new simulated windows of the main and every comparison
+    class set (same filters, same scene parameters), reported as mean ± std over all seeds."""
     n_filter_samples: int = 1_500_000
     """Whitened patches for V1 filter development (§4.5.1)."""
     n_filter_neurons: int = 512
@@ -243,7 +252,7 @@ def _make(name: str, coder: SparseCoder, config: Config, **overrides):
 def evaluate(make: Callable, name: str, X, y, folds, n_classes: int) -> dict:
     """Train on all folds but one, test on it, for each fold; accuracy, per-class rates and times per sample."""
     classes = np.arange(n_classes)
-    accuracy, per_class, train_ms, test_ms, storage = [], [], [], [], []
+    accuracy, balanced, per_class, train_ms, test_ms, storage = [], [], [], [], [], []
     confusion = np.zeros((n_classes, n_classes), dtype=np.int64)
     for test in folds:
         train = np.setdiff1d(np.arange(len(y)), test)
@@ -255,6 +264,9 @@ def evaluate(make: Callable, name: str, X, y, folds, n_classes: int) -> dict:
         predicted = model.predict(X[test])
         test_ms.append(1e3 * (time.perf_counter() - start) / len(test))
         accuracy.append(float(np.mean(predicted == y[test])))
+        with warnings.catch_warnings():  # a fold without one of the classes: the mean over the classes it has
+            warnings.simplefilter("ignore", UserWarning)
+            balanced.append(float(balanced_accuracy_score(y[test], predicted)))
         per_class.append([float(np.mean(predicted[y[test] == c] == c)) if np.any(y[test] == c) else np.nan for c in classes])
         np.add.at(confusion, (y[test], predicted), 1)
         storage.append(_storage(model, len(train)))
@@ -266,6 +278,9 @@ def evaluate(make: Callable, name: str, X, y, folds, n_classes: int) -> dict:
         "accuracy_mean": float(np.mean(accuracy)),
         "accuracy_std": float(np.std(accuracy)),
         "accuracy_folds": accuracy,
+        "balanced_accuracy_mean": float(np.mean(balanced)),
+        "balanced_accuracy_std": float(np.std(balanced)),
+        "balanced_accuracy_folds": balanced,
         "per_class_mean": per_class_mean.tolist(),
         "per_class_std": per_class_std.tolist(),
         "per_class_folds": per_class.tolist(),
@@ -364,7 +379,41 @@ def table_4_3(coder, config: Config, data: WindowSet, progress, label: str = "")
         result["status"] = "ok"
         table[name] = result
         progress(f"Table 4.3{label}: {name}")
-    return {"table_4_3": table, "fold_sizes": [len(f) for f in disjoint]}
+    return {"table_4_3": table, "fold_sizes": [len(f) for f in disjoint], "majority": majority_rate(y, disjoint)}
+
+
+def majority_rate(y: np.ndarray, folds) -> dict:
+    """Accuracy of always answering the majority class of the training folds, fold by fold."""
+    rates = []
+    for test in folds:
+        train = np.setdiff1d(np.arange(len(y)), test)
+        values, counts = np.unique(y[train], return_counts=True)
+        rates.append(float(np.mean(y[test] == values[np.argmax(counts)])))
+    return {"accuracy_mean": float(np.mean(rates)), "accuracy_std": float(np.std(rates)), "accuracy_folds": rates}
+
+
+def _seed_summary(entry: dict) -> dict:
+    """One scene seed's Table 4.3, reduced to each method's accuracy and balanced accuracy."""
+    out = {"majority": entry["majority"]["accuracy_mean"]}
+    for name, r in entry["table_4_3"].items():
+        if r.get("status") == "ok":
+            out[name] = {"accuracy": r["accuracy_mean"], "balanced_accuracy": r["balanced_accuracy_mean"]}
+    return out
+
+
+def _over_seeds(per_seed: list[dict]) -> dict:
+    """Mean and std over seeds of each method's accuracy, balanced accuracy, and its wins over K-NN."""
+    out = {"majority": {"mean": float(np.mean([s["majority"] for s in per_seed])), "std": float(np.std([s["majority"] for s in per_seed]))}}
+    for name in _METHODS:
+        runs = [s[name] for s in per_seed if name in s]
+        if len(runs) < len(per_seed):
+            continue
+        row = {key: {"mean": float(np.mean([r[key] for r in runs])), "std": float(np.std([r[key] for r in runs])),
+                     "seeds": [r[key] for r in runs]} for key in ("accuracy", "balanced_accuracy")}
+        if name != "knn" and "knn" in per_seed[0]:
+            row["beats_knn"] = int(sum(r["accuracy"] > s["knn"]["accuracy"] for r, s in zip(runs, per_seed)))
+        out[name] = row
+    return out
 
 
 def _data_summary(data: WindowSet) -> dict:
@@ -446,6 +495,7 @@ def run(config: Config = Config(), progress: Callable[[str], None] | None = None
     main = table_4_3(coder, config, data, progress)
     table = m["table_4_3"] = main["table_4_3"]
     m["fold_sizes"] = main["fold_sizes"]
+    m["majority"] = main["majority"]
     main_key = config.class_set or "scene"
     m["class_sets"] = {main_key: {"data": {k: v for k, v in m["data"].items() if k in ("n_windows", "class_counts", "class_labels", "n_sequences", "n_environments")}, **main}}
     for other in config.compare_class_sets:
@@ -456,6 +506,18 @@ def run(config: Config = Config(), progress: Callable[[str], None] | None = None
         summary = _data_summary(other_data)
         summary["class_labels"] = {name: list(labels) for name, labels in other_scene.classes}
         m["class_sets"][other] = {"data": summary, **table_4_3(coder, config, other_data, progress, f" ({other})")}
+
+    if config.scene_seeds:
+        seeds = [int(config.scene.seed), *(int(s) for s in config.scene_seeds if int(s) != config.scene.seed)]
+        per_set = {}
+        for name, entry in m["class_sets"].items():
+            runs = [_seed_summary(entry)]
+            for seed in seeds[1:]:
+                seeded = replace(config.scene, seed=seed)
+                other = simulate(seeded if name == "scene" else class_set_scene(name, seeded))
+                runs.append(_seed_summary(table_4_3(coder, config, other, progress, f" ({name}, scene seed {seed})")))
+            per_set[name] = {"per_seed": runs, **_over_seeds(runs)}
+        m["scene_seeds"] = {"seeds": seeds, "class_sets": per_set}
 
     # Ablations: each switch flipped from the default on the same folds; "on" is the default's Table 4.3 row.
     on = table["pathway"]
@@ -577,6 +639,44 @@ def _class_text(data: dict) -> str:
     return "; ".join(f'"{name}" = {", ".join(FASHION_MNIST_CLASSES[i] for i in ids)}' for name, ids in labels.items())
 
 
+def _scene_seeds_section(m: dict) -> str:
+    """Table 4.3 over scene seeds: mean ± std of accuracy (balanced accuracy) per method and class set."""
+    runs = m.get("scene_seeds")
+    if not runs:
+        return ""
+    keys = list(runs["class_sets"])
+    lines = ["| method | " + " | ".join(f"{k} (%)" for k in keys) + " |", "|---|" + "---|" * len(keys)]
+    for method, label in _METHODS.items():
+        cells = []
+        for k in keys:
+            r = runs["class_sets"][k].get(method)
+            if r is None:
+                cells.append("not run")
+                continue
+            wins = f", beats K-NN on {r['beats_knn']}/{len(runs['seeds'])}" if "beats_knn" in r else ""
+            cells.append(f"{_pm(r['accuracy']['mean'], r['accuracy']['std'])} (bal. {100 * r['balanced_accuracy']['mean']:.1f}{wins})")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines.append("| majority class of the training folds | " + " | ".join(
+        _pm(runs["class_sets"][k]["majority"]["mean"], runs["class_sets"][k]["majority"]["std"]) for k in keys) + " |")
+    per_seed = []
+    for k in keys:
+        seeds = runs["class_sets"][k]["per_seed"]
+        per_seed.append(f"- **{k}**, pathway − K-NN per seed (points): " + ", ".join(
+            f"seed {seed} {100 * (r['pathway']['accuracy'] - r['knn']['accuracy']):+.1f}"
+            for seed, r in zip(runs["seeds"], seeds) if "pathway" in r and "knn" in r) + ".")
+    return f"""
+## Table 4.3 over scene seeds {', '.join(map(str, runs['seeds']))}
+
+Each seed simulates new windows (new sequences, objects and radar noise in the same
+environments) for every class set; the filters are the same. Mean ± std over
+seeds of the ten-fold mean accuracy, balanced accuracy in brackets.
+
+{chr(10).join(lines)}
+
+{chr(10).join(per_seed)}
+"""
+
+
 def _class_sets_section(m: dict) -> str:
     sets = m.get("class_sets", {})
     if len(sets) < 2 and "garments" not in sets:
@@ -588,8 +688,12 @@ def _class_sets_section(m: dict) -> str:
         cells = []
         for k in keys:
             r = sets[k]["table_4_3"].get(method, {})
-            cells.append(_pm(r["accuracy_mean"], r["accuracy_std"]) if r.get("status") == "ok" else str(r.get("status", "not run"))[:40])
+            cells.append(f"{_pm(r['accuracy_mean'], r['accuracy_std'])} (bal. {100 * r['balanced_accuracy_mean']:.1f})"
+                         if r.get("status") == "ok" else str(r.get("status", "not run"))[:40])
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines.append("| majority class of the training folds | " + " | ".join(
+        _pm(sets[k]["majority"]["accuracy_mean"], sets[k]["majority"]["accuracy_std"]) if "majority" in sets[k] else "—"
+        for k in keys) + " |")
     data_lines = []
     for k in keys:
         d = sets[k]["data"]
@@ -715,11 +819,12 @@ def report(m: dict) -> str:
         ref_text = f"{_pm(ref['accuracy_mean'], ref['accuracy_std'])}"
         r = t[key]
         if r.get("status") != "ok":
-            rows.append(f"| {label} | {ref_text} | {r['status']} | | | | |")
+            rows.append(f"| {label} | {ref_text} | {r['status']} | | | | | |")
             continue
         per_class = " / ".join(f"{100 * v:.1f}" for v in r["per_class_mean"])
         rows.append(
-            f"| {label} | {ref_text} | {_pm(r['accuracy_mean'], r['accuracy_std'])} | {per_class} | "
+            f"| {label} | {ref_text} | {_pm(r['accuracy_mean'], r['accuracy_std'])} | "
+            f"{_pm(r['balanced_accuracy_mean'], r['balanced_accuracy_std'])} | {per_class} | "
             f"{r['train_ms']:.3f} | {r['test_ms']:.3f} | {r['storage']:.0f} |"
         )
     cv, td, sc, cl = m["cv10"], m["top_down"], m["sparse_coding"], m["continual"]
@@ -753,9 +858,13 @@ filters, top-{data['sparse_k']} per column, code length {data['code_length']}.
 
 ## Table 4.3: true-disjoint test (ten sequential folds, whole sequences held out)
 
-| method | dissertation accuracy (%) | this run (%) | per class ({' / '.join(names)}) | train ms/sample | test ms/sample | storage |
-|---|---|---|---|---|---|---|
+| method | dissertation accuracy (%) | this run (%) | balanced (%) | per class ({' / '.join(names)}) | train ms/sample | test ms/sample | storage |
+|---|---|---|---|---|---|---|---|
 {chr(10).join(rows)}
+
+Always answering the training folds' majority class scores {_pm(m['majority']['accuracy_mean'], m['majority']['accuracy_std'])} %
+(balanced accuracy {100 / len(names):.0f} %): an accuracy near it has learned
+little. Balanced accuracy is the mean of the per-class recalls.
 
 Dissertation: train 110.4 ms and test 43.0 ms per sample for the pathway
 (MATLAB, 2008), 225 storage elements (layer-2 neurons); K-NN and IHDR stored
@@ -766,6 +875,7 @@ vectors: training samples for K-NN, weight vectors for the linear SVM,
 layer-2 neurons for the pathway.
 
 {_class_sets_section(m)}
+{_scene_seeds_section(m)}
 ## Ablations (true-disjoint folds)
 
 | switch | on (%) | off (%) | gain (points) | dissertation |
