@@ -128,7 +128,7 @@ def test_pathway_command_end_to_end(tmp_path):
         row = m["table_4_3"][name]
         np.testing.assert_allclose(row["balanced_accuracy_folds"], np.nanmean(np.array(row["per_class_folds"], dtype=float), axis=1))
     assert 0.0 <= m["majority"]["accuracy_mean"] <= 1.0 and m["majority"] == m["class_sets"]["narrow"]["majority"]
-    assert "majority class of the training folds" in text and "balanced" in text
+    assert "majority class of the training folds" in text and "balanced" in text and "Against the dissertation" in text
     # Scene seeds: seed 0 is the main run, seed 1 new windows; the summary averages them.
     seeds = m["scene_seeds"]
     assert seeds["seeds"] == [0, 1] and set(seeds["class_sets"]) == {"narrow", "garments", "ten"}

@@ -639,6 +639,29 @@ def _class_text(data: dict) -> str:
     return "; ".join(f'"{name}" = {", ".join(FASHION_MNIST_CLASSES[i] for i in ids)}' for name, ids in labels.items())
 
 
+def _table_4_3_comparison(m: dict) -> str:
+    """How this run's Table 4.3 compares with the dissertation's, with the measured reason for the gap."""
+    t, d = m["table_4_3"], m["dissertation"]["table_4_3"]
+    ok = [k for k in ("knn", "ihdr", "sgd_svm") if t[k].get("status") == "ok"]
+    if t["pathway"].get("status") != "ok" or not ok:
+        return ""
+    p, fig = t["pathway"], m["fig_4_7"]
+    peers = ", ".join(f"{_METHODS[k]} {100 * t[k]['accuracy_mean']:.1f} % against {100 * d[k]['accuracy_mean']:.1f} % "
+                      f"(balanced {100 * t[k]['balanced_accuracy_mean']:.1f} %)" for k in ok)
+    return (
+        f"Against the dissertation: the pathway scores {100 * p['accuracy_mean']:.1f} % against its "
+        f"{100 * d['pathway']['accuracy_mean']:.1f} % (fold std {100 * p['accuracy_std']:.1f} against "
+        f"{100 * d['pathway']['accuracy_std']:.1f} points). The peers fall further behind theirs: {peers}; the "
+        f"majority rate is {100 * m['majority']['accuracy_mean']:.1f} %. The peers compare windows in pixels, and "
+        f"in pixels the windows of different objects are almost as alike as the windows of one object (cosine "
+        f"{fig['pixel']['cosine_within_object']:.3f} within against {fig['pixel']['cosine_cross_object']:.3f} across, Fig. 4.7 "
+        f"below): the grey padding ({100 * fig['diagnostics']['pixel_fraction_grey_padding']:.0f} % of the pixels) "
+        "and the leaked-in background of an environment that no training fold holds dominate a window. The pathway does not match windows in pixels: layer 1's sparse code and layer 2's "
+        "top-down input carry its lead (the ablations below). The dissertation's windows are not public, so "
+        "why its peers scored higher on them cannot be measured here."
+    )
+
+
 def _scene_seeds_section(m: dict) -> str:
     """Table 4.3 over scene seeds: mean ± std of accuracy (balanced accuracy) per method and class set."""
     runs = m.get("scene_seeds")
@@ -865,6 +888,8 @@ filters, top-{data['sparse_k']} per column, code length {data['code_length']}.
 Always answering the training folds' majority class scores {_pm(m['majority']['accuracy_mean'], m['majority']['accuracy_std'])} %
 (balanced accuracy {100 / len(names):.0f} %): an accuracy near it has learned
 little. Balanced accuracy is the mean of the per-class recalls.
+
+{_table_4_3_comparison(m)}
 
 Dissertation: train 110.4 ms and test 43.0 ms per sample for the pathway
 (MATLAB, 2008), 225 storage elements (layer-2 neurons); K-NN and IHDR stored
