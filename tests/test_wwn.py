@@ -213,7 +213,9 @@ def test_wwn_command_writes_metrics_and_figures(tmp_path):
     per_background = errors["recognition_per_background"]
     assert set(per_background) == set(metrics["backgrounds"]["test"])
     assert min(per_background.values()) <= epoch["free"]["recognition"] <= max(per_background.values())
-    assert "Recognition per test background" in (tmp_path / "report.md").read_text()
+    errors_px = errors["position_error_px_per_background"]
+    assert min(errors_px.values()) <= epoch["free"]["position_error_px"] <= max(errors_px.values())
+    assert "Recognition and position error per test background" in (tmp_path / "report.md").read_text()
     for name in ("performance.png", "class_maps.png", "v2_bottom_up_depth1.png", "it_crs.png", "report.md"):
         assert (tmp_path / name).stat().st_size > 500
 

@@ -174,15 +174,21 @@ def error_analysis(net: WhereWhatNetwork, test, names, sources=None, background_
     attended = np.column_stack(np.divmod(pred.v2_winners // net.v2_depth, net.n_positions))
     wrong = pred.types != types
     far = np.abs(attended - positions).max(axis=1) > 2
+    error = np.linalg.norm(pred.positions - positions, axis=1)
     return {
         "recognition_per_type": {name: float(np.mean(pred.types[types == t] == t)) for t, name in enumerate(names)},
         "n_errors": int(wrong.sum()),
         "errors_attending_far": float(np.mean(far[wrong])) if wrong.any() else 0.0,
         "correct_attending_far": float(np.mean(far[~wrong])) if (~wrong).any() else 0.0,
         "errors_by_predicted_type": {name: int(np.sum(pred.types[wrong] == t)) for t, name in enumerate(names)},
-        **({} if sources is None else {"recognition_per_background": {
-            name: float(np.mean(~wrong[sources == k])) for k, name in enumerate(background_names) if np.any(sources == k)
-        }}),
+        **({} if sources is None else {
+            "recognition_per_background": {
+                name: float(np.mean(~wrong[sources == k])) for k, name in enumerate(background_names) if np.any(sources == k)
+            },
+            "position_error_px_per_background": {
+                name: float(np.mean(error[sources == k])) for k, name in enumerate(background_names) if np.any(sources == k)
+            },
+        }),
     }
 
 
@@ -259,8 +265,9 @@ def report(m: dict, variants: dict | None = None) -> str:
         if per_background:
             lines += [
                 "",
-                "Recognition per test background: "
-                + ", ".join(f"{name} {rate:.1%}" for name, rate in per_background.items())
+                "Recognition and position error per test background: "
+                + ", ".join(f"{name} {rate:.1%} / {errors['position_error_px_per_background'][name]:.2f} px"
+                            for name, rate in per_background.items())
                 + ".",
             ]
     cnn = m.get("baseline_cnn")
