@@ -127,7 +127,11 @@ def test_pathway_command_end_to_end(tmp_path):
     for name in ("pathway", "knn", "sgd_svm"):
         row = m["table_4_3"][name]
         np.testing.assert_allclose(row["balanced_accuracy_folds"], np.nanmean(np.array(row["per_class_folds"], dtype=float), axis=1))
-    assert 0.0 <= m["majority"]["accuracy_mean"] <= 1.0 and m["majority"] == m["class_sets"]["narrow"]["majority"]
+    assert m["majority"] == m["class_sets"]["narrow"]["majority"]
+    # The majority answer is one class per fold: its per-class recalls are 1 for that class and 0 for the others.
+    for recalls in m["majority"]["per_class_folds"]:
+        present = [r for r in recalls if r is not None and not np.isnan(r)]
+        assert set(present) <= {0.0, 1.0} and present.count(1.0) <= 1
     assert "majority class of the training folds" in text and "balanced" in text and "Against the dissertation" in text
     # Scene seeds: seed 0 is the main run, seed 1 new windows; the summary averages them.
     seeds = m["scene_seeds"]
@@ -136,12 +140,3 @@ def test_pathway_command_end_to_end(tmp_path):
     assert narrow["per_seed"][0]["pathway"]["accuracy"] == m["table_4_3"]["pathway"]["accuracy_mean"]
     assert narrow["pathway"]["accuracy"]["mean"] == pytest.approx(np.mean([r["pathway"]["accuracy"] for r in narrow["per_seed"]]))
     assert 0 <= narrow["pathway"]["beats_knn"] <= 2 and "Table 4.3 over scene seeds 0, 1" in text
-
-
-def test_majority_rate_answers_the_training_folds_majority():
-    from cortexdev.experiments.pathway import majority_rate
-
-    y = np.array([0, 0, 0, 1, 1, 1, 1, 0, 1, 1])
-    folds = [np.arange(0, 5), np.arange(5, 10)]
-    # Fold 1 trains on y[5:] (one 0, four 1s) -> answers 1 on y[:5]: 2/5; fold 2 trains on y[:5] (three 0s) -> 0: 1/5.
-    assert majority_rate(y, folds)["accuracy_folds"] == [0.4, 0.2]

@@ -42,6 +42,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+from sklearn.dummy import DummyClassifier
 from sklearn.metrics import balanced_accuracy_score
 
 from cortexdev.data import natural_images
@@ -379,17 +380,9 @@ def table_4_3(coder, config: Config, data: WindowSet, progress, label: str = "")
         result["status"] = "ok"
         table[name] = result
         progress(f"Table 4.3{label}: {name}")
-    return {"table_4_3": table, "fold_sizes": [len(f) for f in disjoint], "majority": majority_rate(y, disjoint)}
-
-
-def majority_rate(y: np.ndarray, folds) -> dict:
-    """Accuracy of always answering the majority class of the training folds, fold by fold."""
-    rates = []
-    for test in folds:
-        train = np.setdiff1d(np.arange(len(y)), test)
-        values, counts = np.unique(y[train], return_counts=True)
-        rates.append(float(np.mean(y[test] == values[np.argmax(counts)])))
-    return {"accuracy_mean": float(np.mean(rates)), "accuracy_std": float(np.std(rates)), "accuracy_folds": rates}
+    # Always answering the training folds' majority class, on the same folds.
+    majority = evaluate(lambda: DummyClassifier(strategy="most_frequent"), "majority", X, y, disjoint, len(names))
+    return {"table_4_3": table, "fold_sizes": [len(f) for f in disjoint], "majority": majority}
 
 
 def _seed_summary(entry: dict) -> dict:
