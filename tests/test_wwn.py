@@ -107,6 +107,37 @@ def test_a_first_update_stores_the_centred_window_scaled_by_the_response(paper, 
     np.testing.assert_allclose(w, y * x, rtol=1e-10, atol=1e-12)
 
 
+def test_an_idle_neuron_is_recruited_anew(paper):
+    """recruit_below: an idle V2 neuron of the pulvinar window wins a poorly matched pair and starts anew."""
+    objects = paper[0]
+    X, P, T = where_what_stimuli(objects, natural_images("train"), n=60, rng=6)
+    params = dict(n_iterations=1, neighbourhood_samples=30, random_state=0)
+    net = WhereWhatNetwork(recruit_below=0.0, **params).partial_fit(X[:50], P[:50], T[:50])
+    assert net.v2_last_fired_.max() == 49 and net.v2_last_fired_.min() == -1  # when each neuron last fired
+    # Recruitment off, or nobody idle: the same network.
+    never = WhereWhatNetwork(recruit_below=1.0, idle_samples=10**9, **params).partial_fit(X[:50], P[:50], T[:50])
+    np.testing.assert_array_equal(never.v2_.bottom_up_, net.v2_.bottom_up_)
+    # Everybody idle, every match poor: the stimulus's winner is reborn.
+    net.set_params(recruit_below=1.0, idle_samples=0)
+    net.v2_last_fired_[:] = -(10**6)
+    wp_before = net.pp_.bottom_up_.copy()
+    net.partial_fit(X[50:51], P[50:51], T[50:51])
+    winner = int(np.argmax(net.v2_last_fired_))
+    r, c = divmod(winner // 3, 20)
+    assert abs(r - P[50, 0]) <= 1 and abs(c - P[50, 1]) <= 1  # inside the pulvinar window
+    assert net.v2_.ages_[winner] == 2  # age 1 again, then this one update
+    x = X[50, r : r + 21, c : c + 21].ravel()
+    w = net.v2_.bottom_up_[winner]
+    assert np.dot(w, x - x.mean()) / (np.linalg.norm(w) * np.linalg.norm(x - x.mean())) == pytest.approx(1.0)  # a copy
+    # Its old synapses onto PP are gone; only the PP winner of this presentation learned it.
+    learned = np.flatnonzero(net.pp_.bottom_up_[:, winner])
+    assert len(learned) == 1 and wp_before[learned[0], winner] != net.pp_.bottom_up_[learned[0], winner]
+    with pytest.raises(ValueError, match="recruit_below"):
+        WhereWhatNetwork(recruit_below=1.5).partial_fit(X[:1], P[:1], T[:1])
+    with pytest.raises(ValueError, match="idle_samples"):
+        WhereWhatNetwork(idle_samples=-1).partial_fit(X[:1], P[:1], T[:1])
+
+
 def test_learns_where_and_what_on_held_out_backgrounds(trained):
     net, test = trained
     scores = net.evaluate(*test)
@@ -236,7 +267,8 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
         load_objects(str(tmp_path / "missing"))
     literal = LITERAL_VARIANTS["all literal"]
     assert set(literal) == {
-        "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition"
+        "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition",
+        "recruit_below",
     }
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)
     WhereWhatNetwork(**literal).partial_fit(X, P, T).predict(X)
@@ -266,6 +298,6 @@ def test_learns_a_second_object_set():
     for epoch in range(2):
         net.partial_fit(*where_what_stimuli(objects, natural_images("train"), rng=epoch))
     scores = net.evaluate(*where_what_stimuli(objects, natural_images("test"), rng=99))
-    # Measured: 90.5 % and 0.92 px; chance is 20 % and about 10 px.
+    # Measured: 93.8 % and 0.88 px (90.5 % and 0.92 px without recruitment); chance is 20 % and about 10 px.
     assert scores["free"]["recognition"] > 0.8
     assert scores["free"]["position_error_px"] < 1.5

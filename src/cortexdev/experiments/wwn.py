@@ -23,8 +23,8 @@ from cortexdev.wwn import WhereWhatNetwork
 
 __all__ = ["Config", "Result", "run", "run_variants", "write", "load_objects", "DISSERTATION", "LITERAL_VARIANTS"]
 
-# The choices a literal reading of §5.3-5.7 leaves open, each flipped alone,
-# and all flipped together (the literal network).
+# The choices a literal reading of §5.3-5.7 leaves open, and the one addition
+# (recruitment), each flipped alone, and all flipped together (the literal network).
 LITERAL_VARIANTS = {
     "neighbourhood in PP/IT too": {"neighbourhood_layers": "all"},
     "unfired neurons may win": {"exclude_unfired": False},
@@ -32,6 +32,7 @@ LITERAL_VARIANTS = {
     "unnormalised windows": {"normalize_windows": False},
     "global top-1 under the pulvinar": {"pulvinar_winner": "global"},
     "separate L4 / L2-3 top-1 (Eq. 5.4-5.5)": {"competition": "separate"},
+    "no recruitment of idle neurons": {"recruit_below": 0.0},
 }
 LITERAL_VARIANTS["all literal"] = {k: v for d in LITERAL_VARIANTS.values() for k, v in d.items()}
 

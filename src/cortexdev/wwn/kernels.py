@@ -190,9 +190,18 @@ def train_kernel(
     object_size, center, normalize, pulvinar_winner, separate, alpha_v2, gamma_v2, alpha_pp, alpha_it, n_iterations,
     offsets, single, schedule,
     W2, T2, a2, grid2, Wp, Tp, ap, gridp, Wi, Ti, ai, gridi, Wm, Tm, am, Wt, Tt, at,
-    crs2, crsp, crsi, class_p, class_i,
+    crs2, crsp, crsi, class_p, class_i, recruit_below, idle_samples, last2,
 ):
-    """Present each (image, position, type) for ``n_iterations`` network iterations, learning (§5.7)."""
+    """Present each (image, position, type) for ``n_iterations`` network iterations, learning (§5.7).
+
+    ``last2`` holds the presentation at which each V2 neuron last fired.
+    After the neighbourhood phase, when the winner under the pulvinar matches
+    its window below ``recruit_below`` (bottom-up cosine), an idle neuron of
+    the pulvinar window (silent for more than ``idle_samples`` presentations;
+    the best bottom-up match among them) wins instead and starts anew: age 1,
+    so it copies its window, and no synapses onto PP and IT.
+    ``recruit_below = 0`` never recruits.
+    """
     n2, npp, nit, nm, nt = W2.shape[0], Wp.shape[0], Wi.shape[0], Wm.shape[0], Wt.shape[0]
     depth = grid2[2]
     n_pos = grid2[1]
@@ -253,8 +262,24 @@ def train_kernel(
                 winner = first_max(out2, pulvinar)
             else:
                 winner = first_max(post, all2)
+            now = first_sample + s
+            if not hood and b4[winner] < recruit_below:
+                idle = -1
+                for i in range(n2):
+                    if pulvinar[i] and now - last2[i] > idle_samples and (idle < 0 or b4[i] > b4[idle]):
+                        idle = i
+                if idle >= 0:
+                    winner = idle
+                    a2[idle] = 1
+                    Wp[:, idle] = 0.0
+                    Wi[:, idle] = 0.0
+                    _norms(Wp, npb)
+                    _norms(Wi, nib)
             # Lateral excitation: neighbours learn with the winner (§5.7.1) ...
             _fire(winner, post, offsets if hood else single, grid2, f2, y2)
+            for i in range(n2):
+                if f2[i]:
+                    last2[i] = now
             _learn_row(win, rows2, z2, True, W2, T2, a2, y2, f2, schedule)
             _refresh(W2, f2, n4)
             _refresh(T2, f2, n23)

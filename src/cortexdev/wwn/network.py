@@ -16,6 +16,8 @@ from cortexdev.wwn import kernels
 
 __all__ = ["WhereWhatNetwork", "WhereWhatPrediction"]
 
+RECRUIT_DEFAULT = 0.7
+"""Default ``recruit_below``, chosen among 0, 0.5, 0.6, 0.7, 0.8, 0.9 on new crops of the training photographs (seed 1)."""
 _PULVINAR_WINNERS = {"window": kernels.WINDOW_WINNER, "global": kernels.GLOBAL_WINNER}
 _HOOD_LAYERS = ("v2", "all")
 _COMPETITIONS = ("mixed", "separate")
@@ -115,6 +117,25 @@ class WhereWhatNetwork(BaseEstimator):
         "separate": Eq. 5.4-5.5 read literally, top-1 of L4 and of L2/3 apart,
         then mixed; a top-down winner then beats the bottom-up one only when
         (1 - alpha) t > alpha b, which in V2 (alpha = 0.75) almost never happens.
+    recruit_below : float in [0, 1]
+        Recruitment of idle V2 neurons, an addition to the dissertation (0
+        turns it off). After the neighbourhood phase V2 neurons stop being
+        recruited: every one has fired, and a (type, position) pair that no
+        neuron fits is served by a neighbour shared with other pairs, a blend
+        that fits none of them well, while other neurons win nothing at all.
+        With recruitment, when the winner under the pulvinar matches its
+        window (bottom-up cosine) below ``recruit_below``, an idle neuron of
+        the pulvinar window wins instead and starts anew: age 1, so it copies
+        its window, and its synapses onto PP and IT are cleared (they named
+        the pairs it used to win). The default was chosen on new crops of the
+        training photographs with seed 1, not on the test backgrounds: after
+        30 epochs there, 0 (off) gave 98.1 % / 0.76 px, 0.5 98.9 % / 0.68,
+        0.6 98.75 % / 0.68, 0.7 99.05 % / 0.66, 0.8 97.7 % / 0.87 and 0.9
+        97.3 % / 0.97 (too eager: neurons are reborn faster than PP and IT
+        relearn them).
+    idle_samples : int or None
+        Presentations without firing after which a V2 neuron is idle; None is
+        one epoch of the task, ``n_types`` x positions (2 000).
     schedule : AmnesicSchedule or None
         Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
     random_state : int or None
@@ -153,6 +174,8 @@ class WhereWhatNetwork(BaseEstimator):
         normalize_windows=True,
         pulvinar_winner="window",
         competition="mixed",
+        recruit_below=RECRUIT_DEFAULT,
+        idle_samples=None,
         schedule=None,
         random_state=None,
     ):
@@ -176,6 +199,8 @@ class WhereWhatNetwork(BaseEstimator):
         self.normalize_windows = normalize_windows
         self.pulvinar_winner = pulvinar_winner
         self.competition = competition
+        self.recruit_below = recruit_below
+        self.idle_samples = idle_samples
         self.schedule = schedule
         self.random_state = random_state
 
@@ -194,7 +219,7 @@ class WhereWhatNetwork(BaseEstimator):
         for name, low in (("n_types", 1), ("object_size", 1), ("v2_depth", 1), ("n_iterations", 1)):
             integer(name, low)
         integer("input_size", self.object_size)
-        for name in ("alpha_v2", "gamma_v2", "alpha_pp", "alpha_it"):
+        for name in ("alpha_v2", "gamma_v2", "alpha_pp", "alpha_it", "recruit_below"):
             value = getattr(self, name)
             if not isinstance(value, numbers.Real) or not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
@@ -212,6 +237,8 @@ class WhereWhatNetwork(BaseEstimator):
             raise ValueError(f"neighbourhood_layers must be one of {_HOOD_LAYERS}, got {self.neighbourhood_layers!r}")
         if self.neighbourhood_samples is not None:
             integer("neighbourhood_samples", 0)
+        if self.idle_samples is not None:
+            integer("idle_samples", 0)
         if self.schedule is not None and not isinstance(self.schedule, AmnesicSchedule):
             raise TypeError(f"schedule must be an AmnesicSchedule or None, got {type(self.schedule).__name__}")
         neighbourhood_offsets(self.neighbourhood)
@@ -241,6 +268,7 @@ class WhereWhatNetwork(BaseEstimator):
         self.pp_class_counts_ = np.zeros((n_pp, n_pos * n_pos), dtype=np.int64)
         self.it_class_counts_ = np.zeros((n_it, self.n_types), dtype=np.int64)
         self.n_samples_seen_ = 0
+        self.v2_last_fired_ = np.full(self.v2_.n_neurons, -1, dtype=np.int64)
 
     # -------------------------------------------------------------- checking
     def _check_images(self, images) -> np.ndarray:
@@ -314,6 +342,8 @@ class WhereWhatNetwork(BaseEstimator):
             pm.bottom_up_, np.zeros((pm.n_neurons, 0)), pm.ages_,
             tm.bottom_up_, np.zeros((tm.n_neurons, 0)), tm.ages_,
             self.v2_crs_, self.pp_crs_, self.it_crs_, self.pp_class_counts_, self.it_class_counts_,
+            float(self.recruit_below), hood_samples if self.idle_samples is None else int(self.idle_samples),
+            self.v2_last_fired_,
         )
         self.n_samples_seen_ += len(images)
         return self
