@@ -132,6 +132,10 @@ def test_an_idle_neuron_is_recruited_anew(paper):
     # Its old synapses onto PP are gone; only the PP winner of this presentation learned it.
     learned = np.flatnonzero(net.pp_.bottom_up_[:, winner])
     assert len(learned) == 1 and wp_before[learned[0], winner] != net.pp_.bottom_up_[learned[0], winner]
+    # A network saved before recruitment existed (no v2_last_fired_) keeps learning, nobody idle yet.
+    del never.v2_last_fired_
+    never.partial_fit(X[50:], P[50:], T[50:])
+    assert never.v2_last_fired_.min() == 49 and never.v2_last_fired_.max() == 59
     with pytest.raises(ValueError, match="recruit_below"):
         WhereWhatNetwork(recruit_below=1.5).partial_fit(X[:1], P[:1], T[:1])
     with pytest.raises(ValueError, match="idle_samples"):

@@ -325,6 +325,8 @@ class WhereWhatNetwork(BaseEstimator):
         types = self._check_types(types, len(images))
         if not hasattr(self, "v2_"):
             self._initialize()
+        if not hasattr(self, "v2_last_fired_"):  # saved before recruitment existed: nobody idle yet
+            self.v2_last_fired_ = np.full(self.v2_.n_neurons, self.n_samples_seen_ - 1, dtype=np.int64)
         hood_samples = (
             self.n_types * self.n_positions**2 if self.neighbourhood_samples is None else self.neighbourhood_samples
         )
