@@ -132,7 +132,9 @@ class WhereWhatNetwork(BaseEstimator):
         30 epochs there, 0 (off) gave 98.1 % / 0.76 px, 0.5 98.9 % / 0.68,
         0.6 98.75 % / 0.68, 0.7 99.05 % / 0.66, 0.8 97.7 % / 0.87 and 0.9
         97.3 % / 0.97 (too eager: neurons are reborn faster than PP and IT
-        relearn them).
+        relearn them). That grid ran a first version that ranked the idle
+        neurons by mixed pre-response; with the bottom-up ranking used here,
+        0.7 gives 98.95 % / 0.68 px.
     idle_samples : int or None
         Presentations without firing after which a V2 neuron is idle; None is
         one epoch of the task, ``n_types`` x positions (2 000).
