@@ -879,7 +879,7 @@ filters, top-{data['sparse_k']} per column, code length {data['code_length']}.
 {chr(10).join(rows)}
 
 Always answering the training folds' majority class scores {_pm(m['majority']['accuracy_mean'], m['majority']['accuracy_std'])} %
-(balanced accuracy {100 / len(names):.0f} %): an accuracy near it has learned
+(balanced accuracy {100 * m['majority'].get('balanced_accuracy_mean', 1 / len(names)):.0f} %): an accuracy near it has learned
 little. Balanced accuracy is the mean of the per-class recalls.
 
 {_table_4_3_comparison(m)}
