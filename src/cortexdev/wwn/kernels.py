@@ -178,6 +178,15 @@ def _fire(winner, response, offsets, grid, firing, y):
 
 
 @njit(cache=True)
+def _cut_column(W, j, w_norm):
+    """Clear column j of W (the synapses from one neuron), refreshing the norms of the rows that had one."""
+    for i in range(W.shape[0]):
+        if W[i, j] != 0.0:
+            W[i, j] = 0.0
+            w_norm[i] = np.sqrt(np.dot(W[i], W[i]))
+
+
+@njit(cache=True)
 def _refresh(W, firing, w_norm):
     for i in range(W.shape[0]):
         if firing[i]:
@@ -271,10 +280,8 @@ def train_kernel(
                 if idle >= 0:
                     winner = idle
                     a2[idle] = 1
-                    Wp[:, idle] = 0.0
-                    Wi[:, idle] = 0.0
-                    _norms(Wp, npb)
-                    _norms(Wi, nib)
+                    _cut_column(Wp, idle, npb)
+                    _cut_column(Wi, idle, nib)
             # Lateral excitation: neighbours learn with the winner (§5.7.1) ...
             _fire(winner, post, offsets if hood else single, grid2, f2, y2)
             for i in range(n2):
