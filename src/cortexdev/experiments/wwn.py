@@ -293,9 +293,11 @@ def report(m: dict, variants: dict | None = None) -> str:
     if variants:
         lines += [
             "",
-            "## The choices a literal reading leaves open",
+            "## The choices a literal reading leaves open, and the one addition",
             "",
-            "Free viewing after the epochs shown, each choice flipped alone from the defaults, then all together.",
+            "Free viewing after the epochs shown, each choice flipped alone from the defaults, then all together. "
+            "Recruitment of idle V2 neurons (`recruit_below`) is not in the dissertation; its row is the network "
+            "without it.",
             "",
             "| variant | epochs | recognition | position error | position given: recognition | type given: error |",
             "|---|---|---|---|---|---|",
