@@ -277,16 +277,13 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             candidates = np.arange(n_neurons)[None, :] <= first + np.arange(n_init)[:, None]
             # Neurons set later in the batch did not exist yet: they stay silent. The
             # first samples have fewer than k neurons to compete among: all of them win.
-            Z_init = None if Z is None else Z[:n_init]
             few = min(max(self.k - 1 - first, 0), n_init)
-            for t in range(few):
-                responses[t] = candidates[t] * L2.respond(
-                    S[t : t + 1], None if Z is None else Z[t : t + 1], k=first + t + 1, candidates=candidates[t : t + 1]
-                )[0]
-            if few < n_init:
-                responses[few:n_init] = candidates[few:] * L2.respond(
-                    S[few:n_init], None if Z_init is None else Z_init[few:], candidates=candidates[few:]
-                )
+            parts = [(slice(t, t + 1), first + t + 1) for t in range(few)] + [(slice(few, n_init), None)]
+            for rows, k in parts:
+                if rows.start < rows.stop:
+                    responses[rows] = candidates[rows] * L2.respond(
+                        S[rows], None if Z is None else Z[rows], k=k, candidates=candidates[rows]
+                    )
             self.n_initialised_ += n_init
         L3 = self.layer3_
         if self.tied_weights and Z is not None:
