@@ -3,6 +3,7 @@ import json
 import numpy as np
 import pytest
 from numpy.lib.stride_tricks import sliding_window_view
+from scipy.ndimage import gaussian_filter
 from typer.testing import CliRunner
 
 from cortexdev import io
@@ -75,12 +76,17 @@ def test_stimuli_name_each_background_photograph_without_changing_the_draws(pape
 
 
 # ------------------------------------------------------------ the network
+def surround(image, sigma=3.0):
+    """The centre-surround stage written out: the image minus its Gaussian blur (reflected borders)."""
+    return image - gaussian_filter(image, sigma, mode="reflect")
+
+
 def test_v2_bottom_up_equals_a_naive_per_neuron_cosine(trained):
     net, (X, _, _) = trained
     b = net.v2_bottom_up(X[:3])
     W = net.v2_.bottom_up_
     for s in range(3):
-        win = sliding_window_view(X[s], (21, 21)).reshape(400, 441)
+        win = sliding_window_view(surround(X[s]), (21, 21)).reshape(400, 441)
         win = win - win.mean(axis=1, keepdims=True)
         naive = [W[i] @ win[i // 3] / (np.linalg.norm(W[i]) * np.linalg.norm(win[i // 3])) for i in range(1200)]
         np.testing.assert_allclose(b[s], naive, atol=1e-5)  # the batched products run in float32
@@ -97,7 +103,7 @@ def test_a_first_update_stores_the_centred_window_scaled_by_the_response(paper, 
     i = fired[0]
     r, c = divmod(i // 3, 20)
     assert abs(r - P[0, 0]) <= 1 and abs(c - P[0, 1]) <= 1  # inside the pulvinar window (Eq. 5.1)
-    x = X[0, r : r + 21, c : c + 21].ravel()
+    x = surround(X[0])[r : r + 21, c : c + 21].ravel()
     x = x - x.mean()
     if normalize:
         x = x / np.linalg.norm(x)
@@ -126,7 +132,7 @@ def test_an_idle_neuron_is_recruited_anew(paper):
     r, c = divmod(winner // 3, 20)
     assert abs(r - P[50, 0]) <= 1 and abs(c - P[50, 1]) <= 1  # inside the pulvinar window
     assert net.v2_.ages_[winner] == 2  # age 1 again, then this one update
-    x = X[50, r : r + 21, c : c + 21].ravel()
+    x = surround(X[50])[r : r + 21, c : c + 21].ravel()
     w = net.v2_.bottom_up_[winner]
     assert np.dot(w, x - x.mean()) / (np.linalg.norm(w) * np.linalg.norm(x - x.mean())) == pytest.approx(1.0)  # a copy
     # Its old synapses onto PP are gone; only the PP winner of this presentation learned it.
@@ -141,6 +147,35 @@ def test_an_idle_neuron_is_recruited_anew(paper):
     with pytest.raises(ValueError, match="idle_samples"):
         WhereWhatNetwork(idle_samples=-1).partial_fit(X[:1], P[:1], T[:1])
 
+
+def test_the_centre_surround_stage_is_a_preprocessing_of_the_images(paper):
+    """surround_sigma: V2 sees each image minus its Gaussian blur; the stimuli figures still add up the raw images."""
+    X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=300, rng=8)
+    params = dict(neighbourhood_samples=150, random_state=0)
+    net = WhereWhatNetwork(surround_sigma=2.5, **params).partial_fit(X, P, T)
+    filtered = np.stack([surround(x, 2.5) for x in X])
+    ref = WhereWhatNetwork(surround_sigma=0.0, **params).partial_fit(filtered, P, T)
+    for name in ("v2_", "pp_", "it_", "pm_", "tm_"):
+        np.testing.assert_allclose(getattr(net, name).bottom_up_, getattr(ref, name).bottom_up_, atol=1e-12)
+    np.testing.assert_array_equal(net.predict(X[:50]).types, ref.predict(filtered[:50]).types)
+    np.testing.assert_array_equal(net.predict(X[:50]).positions, ref.predict(filtered[:50]).positions)
+    # Response-weighted raw stimuli (in [0, 1]) cannot go negative; the filtered ones do.
+    assert net.v2_crs_.min() >= 0.0 and ref.v2_crs_.min() < 0.0
+    # A network keeps the width it was trained with; one saved before the stage existed has none.
+    net.set_params(surround_sigma=5.0)
+    np.testing.assert_array_equal(net.predict(X[:50]).types, ref.predict(filtered[:50]).types)
+    old = WhereWhatNetwork(surround_sigma=0.0, **params).partial_fit(X, P, T)
+    before = old.predict(X[:50])
+    del old.surround_sigma_
+    old.set_params(surround_sigma=3.0)
+    np.testing.assert_array_equal(old.predict(X[:50]).positions, before.positions)
+    old.partial_fit(X[:5], P[:5], T[:5])
+    assert old.surround_sigma_ == 0.0
+    for bad in (-1.0, float("nan"), float("inf"), "3", True):
+        fresh = WhereWhatNetwork(surround_sigma=bad)
+        with pytest.raises(ValueError, match="surround_sigma"):
+            fresh.partial_fit(X[:1], P[:1], T[:1])
+        assert not hasattr(fresh, "v2_")
 
 def test_learns_where_and_what_on_held_out_backgrounds(trained):
     net, test = trained

@@ -23,8 +23,9 @@ from cortexdev.wwn import WhereWhatNetwork
 
 __all__ = ["Config", "Result", "run", "run_variants", "write", "load_objects", "DISSERTATION", "LITERAL_VARIANTS"]
 
-# The choices a literal reading of §5.3-5.7 leaves open, and the one addition
-# (recruitment), each flipped alone, and all flipped together (the literal network).
+# The choices a literal reading of §5.3-5.7 leaves open, and the two additions
+# (recruitment, the centre-surround stage), each flipped alone, and all flipped
+# together (the literal network).
 LITERAL_VARIANTS = {
     "neighbourhood in PP/IT too": {"neighbourhood_layers": "all"},
     "unfired neurons may win": {"exclude_unfired": False},
@@ -33,6 +34,7 @@ LITERAL_VARIANTS = {
     "global top-1 under the pulvinar": {"pulvinar_winner": "global"},
     "separate L4 / L2-3 top-1 (Eq. 5.4-5.5)": {"competition": "separate"},
     "no recruitment of idle neurons": {"recruit_below": 0.0},
+    "no centre-surround (LGN) stage": {"surround_sigma": 0.0},
 }
 LITERAL_VARIANTS["all literal"] = {k: v for d in LITERAL_VARIANTS.values() for k, v in d.items()}
 
@@ -258,9 +260,12 @@ def report(m: dict, variants: dict | None = None) -> str:
             "",
             f"Recognition per type: {per_type}. Of the {errors['n_errors']} errors, "
             f"{errors['errors_attending_far']:.0%} attend a V2 neuron more than 2 px from the object "
-            f"(correct answers: {errors['correct_attending_far']:.1%}): a false match elsewhere, where some neuron's "
-            "weights fit a window of background and part of the object better than any neuron near the object fits "
-            f"the object. The wrong answers name: {predicted or 'none'}.",
+            f"(correct answers: {errors['correct_attending_far']:.1%})"
+            + (": a false match elsewhere, where some neuron's weights fit a window of background and part of the "
+               "object better than any neuron near the object fits the object"
+               if errors["errors_attending_far"] > 0.5 else
+               "; most errors attend a neuron near the object whose weights stand for another type")
+            + f". The wrong answers name: {predicted or 'none'}.",
         ]
         per_background = errors.get("recognition_per_background")
         if per_background:
@@ -293,11 +298,12 @@ def report(m: dict, variants: dict | None = None) -> str:
     if variants:
         lines += [
             "",
-            "## The choices a literal reading leaves open, and the one addition",
+            "## The choices a literal reading leaves open, and the two additions",
             "",
             "Free viewing after the epochs shown, each choice flipped alone from the defaults, then all together. "
-            "Recruitment of idle V2 neurons (`recruit_below`) is not in the dissertation; its row is the network "
-            "without it.",
+            "Two defaults are not in the dissertation: recruitment of idle V2 neurons (`recruit_below`) and a "
+            "centre-surround stage in front of V2 standing for the LGN it omits (`surround_sigma`: V2 sees each "
+            "image minus its Gaussian blur). Their rows are the network without each.",
             "",
             "| variant | epochs | recognition | position error | position given: recognition | type given: error |",
             "|---|---|---|---|---|---|",

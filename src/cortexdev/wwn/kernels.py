@@ -195,13 +195,16 @@ def _refresh(W, firing, w_norm):
 
 @njit(cache=True)
 def train_kernel(
-    images, positions, types, first_sample, hood_samples, hood_all_layers,
+    images, stimuli, positions, types, first_sample, hood_samples, hood_all_layers,
     object_size, center, normalize, pulvinar_winner, separate, alpha_v2, gamma_v2, alpha_pp, alpha_it, n_iterations,
     offsets, single, schedule,
     W2, T2, a2, grid2, Wp, Tp, ap, gridp, Wi, Ti, ai, gridi, Wm, Tm, am, Wt, Tt, at,
     crs2, crsp, crsi, class_p, class_i, recruit_below, idle_samples, last2,
 ):
     """Present each (image, position, type) for ``n_iterations`` network iterations, learning (§5.7).
+
+    V2 sees ``images``; the cumulative response-weighted stimuli add up
+    ``stimuli``, the same images before any preprocessing.
 
     ``last2`` holds the presentation at which each V2 neuron last fired.
     After the neighbourhood phase, when the winner under the pulvinar matches
@@ -258,7 +261,7 @@ def train_kernel(
         tm_in[:] = 0.0
         tm_in[cls] = 1.0
         z2[:] = 0.0
-        flat = image.ravel()
+        flat = stimuli[s].ravel()
         for _ in range(n_iterations):
             # V2: L4 bottom-up, L2/3 top-down from the previous PP/IT responses, and the pulvinar (Eq. 5.1-5.5).
             _sparse_cosine(T2, n23, z2, b23)

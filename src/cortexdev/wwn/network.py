@@ -6,6 +6,7 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
+from skimage.filters import gaussian
 from sklearn.base import BaseEstimator
 
 from cortexdev._checks import is_int
@@ -18,6 +19,8 @@ __all__ = ["WhereWhatNetwork", "WhereWhatPrediction"]
 
 RECRUIT_DEFAULT = 0.7
 """Default ``recruit_below``, chosen among 0, 0.5, 0.6, 0.7, 0.8, 0.9 on new crops of the training photographs (seed 1)."""
+SURROUND_DEFAULT = 3.0
+"""Default ``surround_sigma`` (px), chosen among 2, 3 and 5 on new crops of the training photographs (seed 1)."""
 _PULVINAR_WINNERS = {"window": kernels.WINDOW_WINNER, "global": kernels.GLOBAL_WINNER}
 _HOOD_LAYERS = ("v2", "all")
 _COMPETITIONS = ("mixed", "separate")
@@ -138,6 +141,20 @@ class WhereWhatNetwork(BaseEstimator):
     idle_samples : int or None
         Presentations without firing after which a V2 neuron is idle; None is
         one epoch of the task, ``n_types`` x positions (2 000).
+    surround_sigma : float
+        A centre-surround stage in front of V2, standing for the LGN that
+        the dissertation omits, an addition to it (0 turns it off): V2 sees
+        each image minus its Gaussian blur of this width (px). Without it the
+        step from a pasted object to a flat background is the strongest
+        structure in any window that holds part of the object, and smooth
+        templates match it far from the object (false matches); after the
+        stage a flat region is zero and edges count for what they are. It
+        runs inside :meth:`partial_fit` and :meth:`predict`: callers pass raw
+        images. The default was chosen on new crops of the training
+        photographs with seed 1: after 30 epochs, 2 px gave 98.5 % / 0.61 px,
+        3 px 99.3 % / 0.62 px and 5 px 99.2 % / 0.68 px, against 98.95 % /
+        0.68 px without the stage. A network keeps the width it was first
+        trained with (``surround_sigma_``).
     schedule : AmnesicSchedule or None
         Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
     random_state : int or None
@@ -178,6 +195,7 @@ class WhereWhatNetwork(BaseEstimator):
         competition="mixed",
         recruit_below=RECRUIT_DEFAULT,
         idle_samples=None,
+        surround_sigma=SURROUND_DEFAULT,
         schedule=None,
         random_state=None,
     ):
@@ -203,6 +221,7 @@ class WhereWhatNetwork(BaseEstimator):
         self.competition = competition
         self.recruit_below = recruit_below
         self.idle_samples = idle_samples
+        self.surround_sigma = surround_sigma
         self.schedule = schedule
         self.random_state = random_state
 
@@ -225,6 +244,9 @@ class WhereWhatNetwork(BaseEstimator):
             value = getattr(self, name)
             if not isinstance(value, numbers.Real) or not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
+        sigma = self.surround_sigma
+        if isinstance(sigma, bool) or not isinstance(sigma, numbers.Real) or not 0.0 <= sigma < np.inf:
+            raise ValueError(f"surround_sigma must be a finite number >= 0 (0: no centre-surround stage), got {sigma!r}")
         for name in ("pp_grid", "it_grid"):
             grid = getattr(self, name)
             if not isinstance(grid, (tuple, list)) or len(grid) != 2 or any(
@@ -270,6 +292,7 @@ class WhereWhatNetwork(BaseEstimator):
         self.pp_class_counts_ = np.zeros((n_pp, n_pos * n_pos), dtype=np.int64)
         self.it_class_counts_ = np.zeros((n_it, self.n_types), dtype=np.int64)
         self.n_samples_seen_ = 0
+        self.surround_sigma_ = float(self.surround_sigma)
         self.v2_last_fired_ = np.full(self.v2_.n_neurons, -1, dtype=np.int64)
 
     # -------------------------------------------------------------- checking
@@ -288,6 +311,13 @@ class WhereWhatNetwork(BaseEstimator):
         if not np.all(np.isfinite(images)):
             raise ValueError("images contain NaN or infinity")
         return np.ascontiguousarray(images)
+
+    def _surround(self, images: np.ndarray) -> np.ndarray:
+        """The centre-surround stage: each image minus its Gaussian blur (``surround_sigma_`` px), or the images as they are."""
+        sigma = getattr(self, "surround_sigma_", 0.0)  # saved before the stage existed: none
+        if sigma == 0.0:
+            return images
+        return images - gaussian(images, sigma=(0.0, sigma, sigma), mode="reflect", preserve_range=True)
 
     def _check_positions(self, positions, n: int) -> np.ndarray:
         positions = np.asarray(positions)
@@ -329,6 +359,8 @@ class WhereWhatNetwork(BaseEstimator):
             self._initialize()
         if not hasattr(self, "v2_last_fired_"):  # saved before recruitment existed: nobody idle yet
             self.v2_last_fired_ = np.full(self.v2_.n_neurons, self.n_samples_seen_ - 1, dtype=np.int64)
+        if not hasattr(self, "surround_sigma_"):  # saved before the centre-surround stage existed
+            self.surround_sigma_ = 0.0
         hood_samples = (
             self.n_types * self.n_positions**2 if self.neighbourhood_samples is None else self.neighbourhood_samples
         )
@@ -336,7 +368,7 @@ class WhereWhatNetwork(BaseEstimator):
         v2, pp, it, pm, tm = self.v2_, self.pp_, self.it_, self.pm_, self.tm_
         grid = lambda layer: np.asarray(layer.grid_shape, dtype=np.int64)  # noqa: E731
         kernels.train_kernel(
-            images, positions, types, self.n_samples_seen_, hood_samples, self.neighbourhood_layers == "all",
+            self._surround(images), images, positions, types, self.n_samples_seen_, hood_samples, self.neighbourhood_layers == "all",
             self.object_size, bool(self.center_windows), bool(self.normalize_windows), _PULVINAR_WINNERS[self.pulvinar_winner],
             self.competition == "separate", float(self.alpha_v2), float(self.gamma_v2), float(self.alpha_pp), float(self.alpha_it),
             int(self.n_iterations), neighbourhood_offsets(self.neighbourhood), neighbourhood_offsets(None), schedule,
@@ -366,7 +398,9 @@ class WhereWhatNetwork(BaseEstimator):
 
     # ------------------------------------------------------------ prediction
     def v2_bottom_up(self, images, chunk: int = 512) -> np.ndarray:
-        """V2-L4 pre-responses (Eq. 5.2) of a batch of images, (N, n_v2), as matrix products.
+        """V2-L4 pre-responses (Eq. 5.2) of a batch of raw images, (N, n_v2), as matrix products.
+
+        The images pass the centre-surround stage (``surround_sigma_``) first.
 
         For a row r of positions, the windows of every column c lie in image
         rows r .. r + s - 1, which are contiguous: with each neuron's weights
@@ -387,6 +421,7 @@ class WhereWhatNetwork(BaseEstimator):
         W_pad = W_pad.reshape(n_pos, s * side, n_pos * depth)
         w_norm = np.linalg.norm(W, axis=(3, 4)).reshape(n_pos, n_pos * depth)
         w_sum = W.sum(axis=(3, 4)).reshape(n_pos, n_pos * depth)
+        images = self._surround(images)
         flat = images.reshape(n, side * side).astype(np.float32)
         # Window means and centred norms, from one integral image per image.
         mean, x_norm = np.empty((n, n_pos, n_pos)), np.empty((n, n_pos, n_pos))
