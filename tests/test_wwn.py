@@ -307,7 +307,7 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     literal = LITERAL_VARIANTS["all literal"]
     assert set(literal) == {
         "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition",
-        "recruit_below",
+        "recruit_below", "surround_sigma",
     }
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)
     WhereWhatNetwork(**literal).partial_fit(X, P, T).predict(X)
