@@ -11,6 +11,7 @@ from cortexdev.cli import app
 from cortexdev.data import natural_images, paper_objects, where_what_stimuli
 from cortexdev.data.fashion import FASHION_MNIST_DIR, fashion_mnist
 from cortexdev.wwn import WhereWhatNetwork
+from cortexdev.wwn.network import SURROUND_DEFAULT
 from cortexdev.wwn.figures import class_statistics
 
 
@@ -76,7 +77,7 @@ def test_stimuli_name_each_background_photograph_without_changing_the_draws(pape
 
 
 # ------------------------------------------------------------ the network
-def surround(image, sigma=3.0):
+def surround(image, sigma=SURROUND_DEFAULT):
     """The centre-surround stage written out: the image minus its Gaussian blur (reflected borders)."""
     return image - gaussian_filter(image, sigma, mode="reflect")
 
@@ -311,6 +312,32 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     }
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)
     WhereWhatNetwork(**literal).partial_fit(X, P, T).predict(X)
+
+
+def test_validation_leaves_one_training_photograph_out(tmp_path, monkeypatch):
+    from cortexdev.experiments import wwn as experiment
+
+    real = experiment.natural_images
+
+    def training_only(split="train", **kwargs):
+        assert split == "train", "model selection must never load the test photographs"
+        return real(split, **kwargs)
+
+    monkeypatch.setattr(experiment, "natural_images", training_only)
+    scores = experiment.validate(experiment.Config(epochs=1, seed=1), ["moon", "brick"])
+    assert list(scores["folds"]) == ["moon", "brick"]
+    for mode, values in scores["mean"].items():
+        for key, value in values.items():
+            assert value == pytest.approx(np.mean([f[mode][key] for f in scores["folds"].values()]))
+    assert scores["mean"]["free"]["recognition"] > 0.6  # one epoch; chance is 20 %
+    with pytest.raises(ValueError, match="training photographs"):
+        experiment.validate(experiment.Config(epochs=1), ["hubble_deep_field"])
+    result = CliRunner().invoke(app, ["wwn-validate", "--epochs", "1", "--photographs", "moon", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    written = json.loads((tmp_path / "validation.json").read_text())
+    assert written["folds"]["moon"] == scores["folds"]["moon"]  # same seed, same fold
+    bad = CliRunner().invoke(app, ["wwn-validate", "--epochs", "1", "--photographs", "gravel"])
+    assert bad.exit_code != 0 and "training photographs" in bad.output
 
 
 def test_report_sets_the_cnn_peer_beside_the_network():

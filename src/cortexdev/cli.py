@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -134,6 +135,41 @@ def wwn(
 
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline)
     _run_wwn(config, out, "Where-What Network", variants)
+
+
+@app.command("wwn-validate")
+def wwn_validate(
+    epochs: int = typer.Option(10, min=1, help="Training epochs per fold."),
+    surround_sigma: float = typer.Option(None, min=0.0, help="The network's surround_sigma (default: the network's default)."),
+    recruit_below: float = typer.Option(None, min=0.0, max=1.0, help="The network's recruit_below (default: the network's default)."),
+    seed: int = typer.Option(1, help="Random seed (stimuli and network)."),
+    photographs: str = typer.Option(None, help="Comma-separated training photographs to leave out in turn (default: all seven)."),
+    out: Path = typer.Option(None, help="Also write the scores to OUT/validation.json."),
+) -> None:
+    """Where-What model selection on the training photographs: leave one out at a time, never touch the test ones."""
+    from cortexdev.experiments.wwn import Config, validate
+
+    network = {k: v for k, v in (("surround_sigma", surround_sigma), ("recruit_below", recruit_below)) if v is not None}
+    with _progress() as progress:
+        progress.add_task("leave-one-photograph-out folds", total=None)
+        chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]
+        try:
+            scores = validate(Config(epochs=epochs, seed=seed, network=network), chosen)
+        except ValueError as error:
+            raise typer.BadParameter(str(error), param_hint="--photographs") from None
+    table = Table(title=f"Where-What Network, leave one training photograph out ({epochs} epochs, {network or 'defaults'})")
+    for column in ("held-out photograph", "free: recognition", "free: error", "position given: recognition", "type given: error"):
+        table.add_column(column, justify="left" if column.startswith("held") else "right")
+    for name, f in {**scores["folds"], "mean": scores["mean"]}.items():
+        table.add_row(
+            name, f"{f['free']['recognition']:.2%}", f"{f['free']['position_error_px']:.3f} px",
+            f"{f['position_given']['recognition']:.2%}", f"{f['type_given']['position_error_px']:.3f} px",
+        )
+    console.print(table)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "validation.json").write_text(json.dumps({"epochs": epochs, "seed": seed, "network": network, **scores}, indent=1))
+        console.print(f"wrote {out / 'validation.json'}")
 
 
 @app.command()

@@ -21,7 +21,9 @@ from cortexdev import io
 from cortexdev.data import fashion_objects, natural_image_names, natural_images, paper_objects, where_what_stimuli
 from cortexdev.wwn import WhereWhatNetwork
 
-__all__ = ["Config", "Result", "run", "run_variants", "write", "load_objects", "DISSERTATION", "LITERAL_VARIANTS"]
+__all__ = [
+    "Config", "Result", "run", "run_variants", "validate", "write", "load_objects", "DISSERTATION", "LITERAL_VARIANTS",
+]
 
 # The choices a literal reading of §5.3-5.7 leaves open, and the two additions
 # (recruitment, the centre-surround stage), each flipped alone, and all flipped
@@ -193,6 +195,44 @@ def error_analysis(net: WhereWhatNetwork, test, names, sources=None, background_
             },
         }),
     }
+
+
+def validate(config: Config = Config(), photographs: list[str] | None = None) -> dict:
+    """Leave one training photograph out at a time: model selection that never sees the test photographs.
+
+    For each training photograph in turn (``photographs``: their names, None
+    for all seven), a network of ``config.network`` parameters trains for
+    ``config.epochs`` epochs on the other training photographs and is tested,
+    in the three modes, on every (object, position) pair pasted on the one
+    left out. Per fold, one ``np.random.default_rng(config.seed)`` draws the
+    fold's test stimuli and then each epoch's training stimuli, as in
+    :func:`run`; the network's seed is ``config.seed`` too.
+
+    Returns ``{"folds": {photograph: scores}, "mean": scores}``, scores as
+    in :meth:`WhereWhatNetwork.evaluate`.
+    """
+    objects, masks, names = load_objects(config.objects, seed=config.seed)
+    use_masks = masks if config.masks else None
+    all_names = natural_image_names("train")
+    photos = dict(zip(all_names, natural_images("train")))
+    chosen = all_names if photographs is None else list(photographs)
+    unknown = sorted(set(chosen) - set(all_names))
+    if unknown or not chosen:
+        raise ValueError(f"photographs must name training photographs ({', '.join(all_names)}), got {chosen!r}")
+    folds = {}
+    for name in chosen:
+        rng = np.random.default_rng(config.seed)
+        others = [photo for other, photo in photos.items() if other != name]
+        held_out = where_what_stimuli(objects, [photos[name]], masks=use_masks, rng=rng)
+        net = WhereWhatNetwork(n_types=len(names), random_state=config.seed, **config.network)
+        for _ in range(config.epochs):
+            net.partial_fit(*where_what_stimuli(objects, others, masks=use_masks, rng=rng))
+        folds[name] = net.evaluate(*held_out)
+    mean = {
+        mode: {key: float(np.mean([f[mode][key] for f in folds.values()])) for key in scores}
+        for mode, scores in next(iter(folds.values())).items()
+    }
+    return {"folds": folds, "mean": mean}
 
 
 def run_variants(config: Config, epochs: int) -> dict[str, dict]:

@@ -19,8 +19,8 @@ __all__ = ["WhereWhatNetwork", "WhereWhatPrediction"]
 
 RECRUIT_DEFAULT = 0.7
 """Default ``recruit_below``, chosen among 0, 0.5, 0.6, 0.7, 0.8, 0.9 on new crops of the training photographs (seed 1)."""
-SURROUND_DEFAULT = 3.0
-"""Default ``surround_sigma`` (px), chosen among 2, 3 and 5 on new crops of the training photographs (seed 1)."""
+SURROUND_DEFAULT = 5.0
+"""Default ``surround_sigma`` (px), chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
 _PULVINAR_WINNERS = {"window": kernels.WINDOW_WINNER, "global": kernels.GLOBAL_WINNER}
 _HOOD_LAYERS = ("v2", "all")
 _COMPETITIONS = ("mixed", "separate")
@@ -150,10 +150,16 @@ class WhereWhatNetwork(BaseEstimator):
         templates match it far from the object (false matches); after the
         stage a flat region is zero and edges count for what they are. It
         runs inside :meth:`partial_fit` and :meth:`predict`: callers pass raw
-        images. The default was chosen on new crops of the training
-        photographs with seed 1: after 30 epochs, 2 px gave 98.5 % / 0.61 px,
-        3 px 99.3 % / 0.62 px and 5 px 99.2 % / 0.68 px, against 98.95 % /
-        0.68 px without the stage. A network keeps the width it was first
+        images. The default was chosen on the training photographs alone,
+        leaving one out at a time as the test background (7 folds, 10
+        epochs): the best free-viewing recognition, among the widths 2, 3,
+        4 and 5 px and a few variants (divisive contrast normalisation, a
+        blurred centre), of those at which position given recognises at least
+        as well as free viewing, type given finds at least as well, and the
+        position error is at most 0.7 px. 5 px gave 99.41 % / 0.66 px there
+        (3 px: 99.14 % / 0.64 px, with position given 0.5 points below free
+        viewing), against 98.49 % / 0.75 px without the stage. A network
+        keeps the width it was first
         trained with (``surround_sigma_``).
     schedule : AmnesicSchedule or None
         Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
