@@ -149,6 +149,24 @@ def test_an_idle_neuron_is_recruited_anew(paper):
         WhereWhatNetwork(idle_samples=-1).partial_fit(X[:1], P[:1], T[:1])
 
 
+def test_premotor_recruitment_gives_each_new_position_its_own_pp_neuron(paper):
+    """premotor_recruit_below: while unfired PP/IT neurons are left, no winner takes a position or type it does not stand for."""
+    X, P, T = where_what_stimuli(paper[0], natural_images("train"), rng=9)
+    _, first = np.unique(P[:, 0] * 20 + P[:, 1], return_index=True)
+    keep = np.sort(first)[:300]  # 300 stimuli at 300 different positions: fewer than the 400 PP neurons
+    X, P, T = X[keep], P[keep], T[keep]
+    params = dict(neighbourhood_samples=100, random_state=0)
+    on = WhereWhatNetwork(premotor_recruit_below=0.5, **params).partial_fit(X, P, T)
+    off = WhereWhatNetwork(premotor_recruit_below=0.0, **params).partial_fit(X, P, T)
+    served_on = (on.pp_class_counts_ > 0).sum(axis=1)
+    served_off = (off.pp_class_counts_ > 0).sum(axis=1)
+    assert served_on.max() == 1 and (served_on == 1).sum() == 300  # one PP neuron per position
+    assert served_off.max() > 1  # without it, PP neurons take neighbouring positions
+    assert (on.it_class_counts_ > 0).sum(axis=1).max() == 1  # and IT neurons each one type
+    with pytest.raises(ValueError, match="premotor_recruit_below"):
+        WhereWhatNetwork(premotor_recruit_below=-0.1).partial_fit(X[:1], P[:1], T[:1])
+
+
 def test_the_centre_surround_stage_is_a_preprocessing_of_the_images(paper):
     """surround_sigma: V2 sees each image minus its Gaussian blur; the stimuli figures still add up the raw images."""
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=300, rng=8)
@@ -308,7 +326,7 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     literal = LITERAL_VARIANTS["all literal"]
     assert set(literal) == {
         "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition",
-        "recruit_below", "surround_sigma",
+        "recruit_below", "premotor_recruit_below", "surround_sigma",
     }
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)
     WhereWhatNetwork(**literal).partial_fit(X, P, T).predict(X)

@@ -142,6 +142,9 @@ def wwn_validate(
     epochs: int = typer.Option(10, min=1, help="Training epochs per fold."),
     surround_sigma: float = typer.Option(None, min=0.0, help="The network's surround_sigma (default: the network's default)."),
     recruit_below: float = typer.Option(None, min=0.0, max=1.0, help="The network's recruit_below (default: the network's default)."),
+    premotor_recruit_below: float = typer.Option(
+        None, min=0.0, max=1.0, help="The network's premotor_recruit_below (default: the network's default).",
+    ),
     seed: int = typer.Option(1, help="Random seed (stimuli and network)."),
     photographs: str = typer.Option(None, help="Comma-separated training photographs to leave out in turn (default: all seven)."),
     out: Path = typer.Option(None, help="Also write the scores to OUT/validation.json."),
@@ -149,7 +152,10 @@ def wwn_validate(
     """Where-What model selection on the training photographs: leave one out at a time, never touch the test ones."""
     from cortexdev.experiments.wwn import Config, validate
 
-    network = {k: v for k, v in (("surround_sigma", surround_sigma), ("recruit_below", recruit_below)) if v is not None}
+    chosen_params = (
+        ("surround_sigma", surround_sigma), ("recruit_below", recruit_below), ("premotor_recruit_below", premotor_recruit_below),
+    )
+    network = {k: v for k, v in chosen_params if v is not None}
     with _progress() as progress:
         progress.add_task("leave-one-photograph-out folds", total=None)
         chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]

@@ -25,9 +25,9 @@ __all__ = [
     "Config", "Result", "run", "run_variants", "validate", "write", "load_objects", "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
-# The choices a literal reading of §5.3-5.7 leaves open, and the two additions
-# (recruitment, the centre-surround stage), each flipped alone, and all flipped
-# together (the literal network).
+# The choices a literal reading of §5.3-5.7 leaves open, and the three additions
+# (recruitment in V2 and in PP/IT, the centre-surround stage), each flipped
+# alone, and all flipped together (the literal network).
 LITERAL_VARIANTS = {
     "neighbourhood in PP/IT too": {"neighbourhood_layers": "all"},
     "unfired neurons may win": {"exclude_unfired": False},
@@ -36,6 +36,7 @@ LITERAL_VARIANTS = {
     "global top-1 under the pulvinar": {"pulvinar_winner": "global"},
     "separate L4 / L2-3 top-1 (Eq. 5.4-5.5)": {"competition": "separate"},
     "no recruitment of idle neurons": {"recruit_below": 0.0},
+    "no recruitment in PP/IT": {"premotor_recruit_below": 0.0},
     "no centre-surround (LGN) stage": {"surround_sigma": 0.0},
 }
 LITERAL_VARIANTS["all literal"] = {k: v for d in LITERAL_VARIANTS.values() for k, v in d.items()}
@@ -338,12 +339,13 @@ def report(m: dict, variants: dict | None = None) -> str:
     if variants:
         lines += [
             "",
-            "## The choices a literal reading leaves open, and the two additions",
+            "## The choices a literal reading leaves open, and the three additions",
             "",
             "Free viewing after the epochs shown, each choice flipped alone from the defaults, then all together. "
-            "Two defaults are not in the dissertation: recruitment of idle V2 neurons (`recruit_below`) and a "
-            "centre-surround stage in front of V2 standing for the LGN it omits (`surround_sigma`: V2 sees each "
-            "image minus its Gaussian blur). Their rows are the network without each.",
+            "Three defaults are not in the dissertation: recruitment of idle V2 neurons (`recruit_below`), "
+            "recruitment of unfired PP/IT neurons for a position or type no winner stands for yet "
+            "(`premotor_recruit_below`), and a centre-surround stage in front of V2 standing for the LGN it omits "
+            "(`surround_sigma`: V2 sees each image minus its Gaussian blur). Their rows are the network without each.",
             "",
             "| variant | epochs | recognition | position error | position given: recognition | type given: error |",
             "|---|---|---|---|---|---|",

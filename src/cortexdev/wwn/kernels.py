@@ -165,6 +165,19 @@ def _compete_area(bottom_up, top_down, alpha, separate, candidates, out):
 
 
 @njit(cache=True)
+def _recruit_unfired(winner, top_down, response, ages, below):
+    """A pre-motor winner that does not stand for the imposed motor (top-down match below ``below``) gives way to
+    the unfired neuron (age 1) of best response; with none left, or ``below = 0``, the winner stays."""
+    if top_down[winner] >= below:
+        return winner
+    fresh = -1
+    for j in range(ages.shape[0]):
+        if ages[j] == 1 and (fresh < 0 or response[j] > response[fresh]):
+            fresh = j
+    return winner if fresh < 0 else fresh
+
+
+@njit(cache=True)
 def _fire(winner, response, offsets, grid, firing, y):
     """The winner and its grid neighbours with a positive response fire with that response."""
     firing[:] = False
@@ -199,7 +212,7 @@ def train_kernel(
     object_size, center, normalize, pulvinar_winner, separate, alpha_v2, gamma_v2, alpha_pp, alpha_it, n_iterations,
     offsets, single, schedule,
     W2, T2, a2, grid2, Wp, Tp, ap, gridp, Wi, Ti, ai, gridi, Wm, Tm, am, Wt, Tt, at,
-    crs2, crsp, crsi, class_p, class_i, recruit_below, idle_samples, last2,
+    crs2, crsp, crsi, class_p, class_i, recruit_below, idle_samples, last2, premotor_recruit_below,
 ):
     """Present each (image, position, type) for ``n_iterations`` network iterations, learning (§5.7).
 
@@ -212,7 +225,9 @@ def train_kernel(
     the pulvinar window (silent for more than ``idle_samples`` presentations;
     the best bottom-up match among them) wins instead and starts anew: age 1,
     so it copies its window, and no synapses onto PP and IT.
-    ``recruit_below = 0`` never recruits.
+    ``recruit_below = 0`` never recruits. In PP and IT, a winner whose
+    top-down match to the imposed motor is below ``premotor_recruit_below``
+    gives way to an unfired neuron while one is left.
     """
     n2, npp, nit, nm, nt = W2.shape[0], Wp.shape[0], Wi.shape[0], Wm.shape[0], Wt.shape[0]
     depth = grid2[2]
@@ -305,11 +320,11 @@ def train_kernel(
             # PP and IT: bottom-up from V2, top-down from the imposed PM / TM (gamma = 0).
             _sparse_cosine(Wp, npb, y2, bp)
             _one_hot_cosine(Tp, npt, position, tp)
-            wp = _compete_area(bp, tp, alpha_pp, separate, allp, postp)
+            wp = _recruit_unfired(_compete_area(bp, tp, alpha_pp, separate, allp, postp), tp, postp, ap, premotor_recruit_below)
             _fire(wp, postp, offsets if hood and hood_all_layers else single, gridp, fp, yp)
             _sparse_cosine(Wi, nib, y2, bi)
             _one_hot_cosine(Ti, nitd, cls, ti)
-            wi = _compete_area(bi, ti, alpha_it, separate, alli, posti)
+            wi = _recruit_unfired(_compete_area(bi, ti, alpha_it, separate, alli, posti), ti, posti, ai, premotor_recruit_below)
             _fire(wi, posti, offsets if hood and hood_all_layers else single, gridi, fi, yi)
             _learn_row(y2.reshape(1, -1), shared_p, pm_in, True, Wp, Tp, ap, yp, fp, schedule)
             _learn_row(y2.reshape(1, -1), shared_i, tm_in, True, Wi, Ti, ai, yi, fi, schedule)

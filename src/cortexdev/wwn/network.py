@@ -17,8 +17,10 @@ from cortexdev.wwn import kernels
 
 __all__ = ["WhereWhatNetwork", "WhereWhatPrediction"]
 
-RECRUIT_DEFAULT = 0.7
-"""Default ``recruit_below``, chosen among 0, 0.5, 0.6, 0.7, 0.8, 0.9 on new crops of the training photographs (seed 1)."""
+RECRUIT_DEFAULT = 0.6
+"""Default ``recruit_below``, chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
+PREMOTOR_RECRUIT_DEFAULT = 0.5
+"""Default ``premotor_recruit_below``; 0.3 and 0.5 gave identical networks in the leave-one-out validation."""
 SURROUND_DEFAULT = 5.0
 """Default ``surround_sigma`` (px), chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
 _PULVINAR_WINNERS = {"window": kernels.WINDOW_WINNER, "global": kernels.GLOBAL_WINNER}
@@ -130,17 +132,29 @@ class WhereWhatNetwork(BaseEstimator):
         window (bottom-up cosine) below ``recruit_below``, an idle neuron of
         the pulvinar window wins instead and starts anew: age 1, so it copies
         its window, and its synapses onto PP and IT are cleared (they named
-        the pairs it used to win). The default was chosen on new crops of the
-        training photographs with seed 1, not on the test backgrounds: after
-        30 epochs there, 0 (off) gave 98.1 % / 0.76 px, 0.5 98.9 % / 0.68,
-        0.6 98.75 % / 0.68, 0.7 99.05 % / 0.66, 0.8 97.7 % / 0.87 and 0.9
-        97.3 % / 0.97 (too eager: neurons are reborn faster than PP and IT
-        relearn them). That grid ran a first version that ranked the idle
-        neurons by mixed pre-response; with the bottom-up ranking used here,
-        0.7 gives 98.95 % / 0.68 px.
+        the pairs it used to win). The default, 0.6, was chosen with the
+        centre-surround stage on, leaving one training photograph out at a
+        time (7 folds, 10 epochs; the test photographs are never used):
+        0.5 gave 99.37 % / 0.67 px, 0.6 99.56 % / 0.65 px, 0.7 99.41 % /
+        0.66 px and 0.8 99.06 % / 0.73 px. Before the stage existed, one split
+        of new crops of the training photographs had picked 0.7.
     idle_samples : int or None
         Presentations without firing after which a V2 neuron is idle; None is
         one epoch of the task, ``n_types`` x positions (2 000).
+    premotor_recruit_below : float in [0, 1]
+        Recruitment in PP and IT, an addition to the dissertation (0 turns
+        it off): while training, a PP (IT) winner whose top-down match to the
+        imposed PM (TM) neuron is below this value does not stand for the
+        imposed position (type) yet; an unfired neuron of the area, the one
+        of best response, wins instead while one is left. Without it, a V2
+        neuron that won pairs at two neighbouring positions drives the PP
+        neuron of the first to win the second too (its bottom-up match beats
+        any unfired neuron's random top-down match), and PM can then name
+        only one of the two: after 30 epochs 347 of the 400 PP neurons had
+        fired, serving 1.74 positions each. In the leave-one-out validation
+        (with ``recruit_below=0.6``) it lowered the position error on all
+        seven folds, 0.65 to 0.60 px on average, with recognition 99.51 %
+        against 99.56 % without it.
     surround_sigma : float
         A centre-surround stage in front of V2, standing for the LGN that
         the dissertation omits, an addition to it (0 turns it off): V2 sees
@@ -156,7 +170,8 @@ class WhereWhatNetwork(BaseEstimator):
         4 and 5 px and a few variants (divisive contrast normalisation, a
         blurred centre), of those at which position given recognises at least
         as well as free viewing, type given finds at least as well, and the
-        position error is at most 0.7 px. 5 px gave 99.41 % / 0.66 px there
+        position error is at most 0.7 px (with ``recruit_below=0.7``, then
+        the default). 5 px gave 99.41 % / 0.66 px there
         (3 px: 99.14 % / 0.64 px, with position given 0.5 points below free
         viewing), against 98.49 % / 0.75 px without the stage. A network
         keeps the width it was first
@@ -201,6 +216,7 @@ class WhereWhatNetwork(BaseEstimator):
         competition="mixed",
         recruit_below=RECRUIT_DEFAULT,
         idle_samples=None,
+        premotor_recruit_below=PREMOTOR_RECRUIT_DEFAULT,
         surround_sigma=SURROUND_DEFAULT,
         schedule=None,
         random_state=None,
@@ -227,6 +243,7 @@ class WhereWhatNetwork(BaseEstimator):
         self.competition = competition
         self.recruit_below = recruit_below
         self.idle_samples = idle_samples
+        self.premotor_recruit_below = premotor_recruit_below
         self.surround_sigma = surround_sigma
         self.schedule = schedule
         self.random_state = random_state
@@ -246,7 +263,7 @@ class WhereWhatNetwork(BaseEstimator):
         for name, low in (("n_types", 1), ("object_size", 1), ("v2_depth", 1), ("n_iterations", 1)):
             integer(name, low)
         integer("input_size", self.object_size)
-        for name in ("alpha_v2", "gamma_v2", "alpha_pp", "alpha_it", "recruit_below"):
+        for name in ("alpha_v2", "gamma_v2", "alpha_pp", "alpha_it", "recruit_below", "premotor_recruit_below"):
             value = getattr(self, name)
             if not isinstance(value, numbers.Real) or not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
@@ -385,7 +402,7 @@ class WhereWhatNetwork(BaseEstimator):
             tm.bottom_up_, np.zeros((tm.n_neurons, 0)), tm.ages_,
             self.v2_crs_, self.pp_crs_, self.it_crs_, self.pp_class_counts_, self.it_class_counts_,
             float(self.recruit_below), hood_samples if self.idle_samples is None else int(self.idle_samples),
-            self.v2_last_fired_,
+            self.v2_last_fired_, float(self.premotor_recruit_below),
         )
         self.n_samples_seen_ += len(images)
         return self
