@@ -287,9 +287,13 @@ def test_other_sizes_work(paper):
 
 
 def test_wwn_command_writes_metrics_and_figures(tmp_path):
-    result = CliRunner().invoke(app, ["wwn", "--epochs", "1", "--out", str(tmp_path)])
+    args = ["wwn", "--epochs", "1", "--surround-sigma", "4", "--premotor-recruit-below", "0.3", "--out", str(tmp_path)]
+    result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["config"]["network"] == {"surround_sigma": 4.0, "premotor_recruit_below": 0.3}
+    saved = io.load(tmp_path / "network.safetensors")
+    assert saved.surround_sigma_ == 4.0 and saved.premotor_recruit_below == 0.3 and saved.recruit_below == 0.6
     epoch = metrics["epochs"][0]
     assert epoch["epoch"] == 1
     assert set(epoch) >= {"free", "position_given", "type_given", "train_seconds"}

@@ -128,13 +128,25 @@ def wwn(
     masks: bool = typer.Option(False, help="Paste objects through their masks (background shows around them)."),
     variants: int = typer.Option(0, min=0, help="Also run each literal-reading variant for this many epochs (0: none)."),
     baseline: bool = typer.Option(False, help="Also train the two-head CNN peer on the same stimuli (needs the torch extra)."),
+    surround_sigma: float = typer.Option(None, min=0.0, help="The network's surround_sigma (default: the network's default)."),
+    recruit_below: float = typer.Option(None, min=0.0, max=1.0, help="The network's recruit_below (default: the network's default)."),
+    premotor_recruit_below: float = typer.Option(
+        None, min=0.0, max=1.0, help="The network's premotor_recruit_below (default: the network's default).",
+    ),
     seed: int = typer.Option(0, help="Random seed."),
 ) -> None:
     """Where-What Network: attention and recognition in natural backgrounds (§5.8)."""
     from cortexdev.experiments.wwn import Config
 
-    config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline)
+    network = _network_params(surround_sigma, recruit_below, premotor_recruit_below)
+    config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, network=network)
     _run_wwn(config, out, "Where-What Network", variants)
+
+
+def _network_params(surround_sigma, recruit_below, premotor_recruit_below) -> dict:
+    """The WhereWhatNetwork parameters given on the command line (None: the network's default)."""
+    given = {"surround_sigma": surround_sigma, "recruit_below": recruit_below, "premotor_recruit_below": premotor_recruit_below}
+    return {name: value for name, value in given.items() if value is not None}
 
 
 @app.command("wwn-validate")
@@ -145,6 +157,7 @@ def wwn_validate(
     premotor_recruit_below: float = typer.Option(
         None, min=0.0, max=1.0, help="The network's premotor_recruit_below (default: the network's default).",
     ),
+    objects: str = typer.Option("paper", help="'paper' or a folder of object images (as for `cortexdev wwn`)."),
     seed: int = typer.Option(1, help="Random seed (stimuli and network)."),
     photographs: str = typer.Option(None, help="Comma-separated training photographs to leave out in turn (default: all seven)."),
     out: Path = typer.Option(None, help="Also write the scores to OUT/validation.json."),
@@ -152,15 +165,12 @@ def wwn_validate(
     """Where-What model selection on the training photographs: leave one out at a time, never touch the test ones."""
     from cortexdev.experiments.wwn import Config, validate
 
-    chosen_params = (
-        ("surround_sigma", surround_sigma), ("recruit_below", recruit_below), ("premotor_recruit_below", premotor_recruit_below),
-    )
-    network = {k: v for k, v in chosen_params if v is not None}
+    network = _network_params(surround_sigma, recruit_below, premotor_recruit_below)
     with _progress() as progress:
         progress.add_task("leave-one-photograph-out folds", total=None)
         chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]
         try:
-            scores = validate(Config(epochs=epochs, seed=seed, network=network), chosen)
+            scores = validate(Config(epochs=epochs, objects=objects, seed=seed, network=network), chosen)
         except ValueError as error:
             raise typer.BadParameter(str(error), param_hint="--photographs") from None
     table = Table(title=f"Where-What Network, leave one training photograph out ({epochs} epochs, {network or 'defaults'})")
@@ -174,7 +184,9 @@ def wwn_validate(
     console.print(table)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "validation.json").write_text(json.dumps({"epochs": epochs, "seed": seed, "network": network, **scores}, indent=1))
+        (out / "validation.json").write_text(
+            json.dumps({"epochs": epochs, "objects": objects, "seed": seed, "network": network, **scores}, indent=1)
+        )
         console.print(f"wrote {out / 'validation.json'}")
 
 
