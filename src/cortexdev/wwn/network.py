@@ -171,11 +171,10 @@ class WhereWhatNetwork(BaseEstimator):
         blurred centre), of those at which position given recognises at least
         as well as free viewing, type given finds at least as well, and the
         position error is at most 0.7 px (with ``recruit_below=0.7``, then
-        the default). 5 px gave 99.41 % / 0.66 px there
-        (3 px: 99.14 % / 0.64 px, with position given 0.5 points below free
-        viewing), against 98.49 % / 0.75 px without the stage. A network
-        keeps the width it was first
-        trained with (``surround_sigma_``).
+        the default). 5 px gave 99.41 % / 0.66 px there (3 px: 99.14 % /
+        0.64 px, with position given 0.5 points below free viewing),
+        against 98.49 % / 0.75 px without the stage. A network keeps the
+        width it was first trained with (``surround_sigma_``).
     schedule : AmnesicSchedule or None
         Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
     random_state : int or None
