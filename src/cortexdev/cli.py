@@ -120,6 +120,14 @@ def _run_wwn(config, out: Path, title: str, variant_epochs: int = 0) -> None:
     console.print(f"wrote {len(paths)} files to {out} (metrics.json, report.md, figures, network.safetensors)")
 
 
+# WhereWhatNetwork parameters that `wwn` and `wwn-validate` both take (None: the network's default).
+_SURROUND_SIGMA = typer.Option(None, min=0.0, help="The network's surround_sigma (default: the network's default).")
+_RECRUIT_BELOW = typer.Option(None, min=0.0, max=1.0, help="The network's recruit_below (default: the network's default).")
+_PREMOTOR_RECRUIT_BELOW = typer.Option(
+    None, min=0.0, max=1.0, help="The network's premotor_recruit_below (default: the network's default).",
+)
+
+
 @app.command()
 def wwn(
     out: Path = typer.Option(Path("runs/wwn"), help="Output directory."),
@@ -128,11 +136,9 @@ def wwn(
     masks: bool = typer.Option(False, help="Paste objects through their masks (background shows around them)."),
     variants: int = typer.Option(0, min=0, help="Also run each literal-reading variant for this many epochs (0: none)."),
     baseline: bool = typer.Option(False, help="Also train the two-head CNN peer on the same stimuli (needs the torch extra)."),
-    surround_sigma: float = typer.Option(None, min=0.0, help="The network's surround_sigma (default: the network's default)."),
-    recruit_below: float = typer.Option(None, min=0.0, max=1.0, help="The network's recruit_below (default: the network's default)."),
-    premotor_recruit_below: float = typer.Option(
-        None, min=0.0, max=1.0, help="The network's premotor_recruit_below (default: the network's default).",
-    ),
+    surround_sigma: float = _SURROUND_SIGMA,
+    recruit_below: float = _RECRUIT_BELOW,
+    premotor_recruit_below: float = _PREMOTOR_RECRUIT_BELOW,
     seed: int = typer.Option(0, help="Random seed."),
 ) -> None:
     """Where-What Network: attention and recognition in natural backgrounds (§5.8)."""
@@ -152,11 +158,9 @@ def _network_params(surround_sigma, recruit_below, premotor_recruit_below) -> di
 @app.command("wwn-validate")
 def wwn_validate(
     epochs: int = typer.Option(10, min=1, help="Training epochs per fold."),
-    surround_sigma: float = typer.Option(None, min=0.0, help="The network's surround_sigma (default: the network's default)."),
-    recruit_below: float = typer.Option(None, min=0.0, max=1.0, help="The network's recruit_below (default: the network's default)."),
-    premotor_recruit_below: float = typer.Option(
-        None, min=0.0, max=1.0, help="The network's premotor_recruit_below (default: the network's default).",
-    ),
+    surround_sigma: float = _SURROUND_SIGMA,
+    recruit_below: float = _RECRUIT_BELOW,
+    premotor_recruit_below: float = _PREMOTOR_RECRUIT_BELOW,
     objects: str = typer.Option("paper", help="'paper' or a folder of object images (as for `cortexdev wwn`)."),
     seed: int = typer.Option(1, help="Random seed (stimuli and network)."),
     photographs: str = typer.Option(None, help="Comma-separated training photographs to leave out in turn (default: all seven)."),
