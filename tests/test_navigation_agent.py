@@ -13,8 +13,10 @@ from typer.testing import CliRunner  # noqa: E402
 from cortexdev import io  # noqa: E402
 from cortexdev.cli import app  # noqa: E402
 from cortexdev.experiments import navigation as experiment  # noqa: E402
-from cortexdev.navigation.agent import NavigationAgent, road_vector  # noqa: E402
+from cortexdev.navigation.agent import BOUNDARY_TYPES, COVERT_EPOCHS, NavigationAgent, road_vector  # noqa: E402
+from cortexdev.navigation.agent import _window_inputs as agent_windows  # noqa: E402
 from cortexdev.navigation.collect import Config, collect, load_recording  # noqa: E402
+from cortexdev.navigation.road import boundary_types  # noqa: E402
 from cortexdev.tree import IHDRRegressor, LBIHDRRegressor  # noqa: E402
 
 
@@ -27,7 +29,10 @@ def tracks(tmp_path_factory):
     """Two noisy teacher drives of 200 steps."""
     out = tmp_path_factory.mktemp("agent_recordings")
     collect(Config(n_tracks=2, n_steps=200, seed=3), out)
-    return [load_recording(out / f"track_{i:03d}.npz") for i in range(2)]
+    tracks = [load_recording(out / f"track_{i:03d}.npz") for i in range(2)]
+    for track in tracks:  # the teacher's types for the agent's default ranges, from the recorded edges
+        track["boundary_type"] = boundary_types(track["edge_x"], BOUNDARY_TYPES)
+    return tracks
 
 
 def _snapshot(model, path):
@@ -51,11 +56,45 @@ def test_agent_learns_boundary_types_above_chance_on_an_unseen_track(agent, trac
     test = tracks[1]
     truth = test["boundary_type"]
     accuracy = np.mean(agent.attend(test["view"]) == truth)
-    majority = max(np.mean(truth == k) for k in range(5))
+    majority = max(np.mean(truth == k) for k in range(agent.n_types))
     assert accuracy > max(majority, 0.2) + 0.03, (accuracy, majority)
     positive, negative = agent.covert_rewards_
-    assert positive + negative == 6 * len(tracks[0]["heading"])
+    assert positive + negative == 6 * len(tracks[0]["heading"]) * agent.covert_epochs
     assert [len(m.ages_) for m in agent.motivation_] == [t.n_prototypes_ for t in agent.windows_]
+
+
+def test_covert_epochs_revisit_the_same_states_and_raise_accuracy(agent, tracks):
+    """Repeated epochs merge each window into its own state (no new states) and make more types right."""
+    train, test = tracks
+    windows = agent_windows(train["view"])
+    distinct = [len(np.unique(windows[:, i], axis=0)) for i in range(6)]
+    assert [tree.n_prototypes_ for tree in agent.windows_] == distinct
+    once = _fit(train, covert_epochs=1)
+    assert [tree.n_prototypes_ for tree in once.windows_] == distinct
+    accuracy = {n: np.mean(a.attend(test["view"]) == test["boundary_type"]) for n, a in ((1, once), (COVERT_EPOCHS, agent))}
+    assert COVERT_EPOCHS > 1 and accuracy[COVERT_EPOCHS] > accuracy[1] + 0.03, accuracy
+    with pytest.raises(ValueError, match="covert_epochs"):
+        _fit(train, covert_epochs=0)
+
+
+def test_boundary_types_of_other_range_counts(tracks):
+    """n_types ranges: the road module cuts the window so, and the agent learns and checks that many types."""
+    x0 = np.array([23, 23, 23, 57, 57, 57], dtype=float)
+    np.testing.assert_array_equal(boundary_types(x0 + [-5, 0, 7.9, 8, 79.9, np.inf], 10), [0, 0, 0, 1, 9, 9])
+    np.testing.assert_array_equal(boundary_types(x0 + [15.9, 16, 79.9, 40, 0, -1], 5),
+                                  boundary_types(x0 + [15.9, 16, 79.9, 40, 0, -1]))
+    with pytest.raises(ValueError, match="n_types"):
+        boundary_types(x0, 1)
+    train = {key: value[:40] for key, value in tracks[0].items() if key != "track_seed"}
+    five = _fit({**train, "boundary_type": boundary_types(train["edge_x"])}, n_types=5)
+    assert five.motivation_[0].q_values_.shape[1] == 5
+    np.testing.assert_allclose(road_vector(np.full((1, 6), 4.5), np.zeros((1, 10, 2)), 10)[0, :6], 0.0)
+    with pytest.raises(ValueError, match="0..4"):  # ten-range types given to a five-type agent
+        five.partial_fit(train["view"][:2], train["path"][:2], np.full((2, 6), 7), train["heading"][:2])
+    with pytest.raises(ValueError, match="n_types"):
+        _fit(train, n_types=1)
+    with pytest.raises(ValueError, match="built with 5"):
+        five.set_params(n_types=10).learn_covert(train["view"][:2], train["boundary_type"][:2])
 
 
 def test_heading_error_decreases_with_training(tracks):
@@ -112,7 +151,7 @@ def test_bad_input_raises_and_leaves_the_agent_unchanged(agent, tracks, tmp_path
     metadata, tensors = _snapshot(agent, tmp_path / "before.safetensors")
     view, path, types, heading = (test[key][:5] for key in ("view", "path", "boundary_type", "heading"))
     bad_types = types.copy()
-    bad_types[-1, 0] = 5
+    bad_types[-1, 0] = agent.n_types
     cases = [
         (view[:, :40], path, types, heading),
         (view.astype(np.float32), path, types, heading),
@@ -137,9 +176,9 @@ def test_bad_input_raises_and_leaves_the_agent_unchanged(agent, tracks, tmp_path
 
 
 def test_road_vector_centres_the_attended_locations():
-    x = road_vector(np.full((1, 6), 2), np.zeros((1, 10, 2)))
+    x = road_vector(np.full((1, 6), 2), np.zeros((1, 10, 2)), 5)
     np.testing.assert_allclose(x, 0.0)
-    assert road_vector(np.array([[0, 4, 2, 2, 2, 2]]), np.zeros((1, 10, 2)))[0, :2].tolist() == [-2.0, 2.0]
+    assert road_vector(np.array([[0, 4, 2, 2, 2, 2]]), np.zeros((1, 10, 2)), 5)[0, :2].tolist() == [-2.0, 2.0]
 
 
 def test_cli_table_and_drive_end_to_end(tmp_path):
@@ -153,9 +192,10 @@ def test_cli_table_and_drive_end_to_end(tmp_path):
         methods = metrics["table_2_1"][protocol]["methods"]
         assert np.isfinite(methods["LBIHDR"]["rms_deg"]) and np.isfinite(methods["IHDR"]["rms_deg"])
         assert "linear (ridge)" in methods and "CNN (ALVINN-style)" in methods
-        assert np.isfinite(methods["LBIHDR, 80 states / 5 prototypes"]["rms_deg"])  # the averaging agents beside
+        assert np.isfinite(methods["LBIHDR, literal"]["rms_deg"])  # the dissertation's agent beside
+        assert np.isfinite(methods["IHDR, literal"]["rms_deg"])
         assert np.isfinite(methods["linear (ridge) on the agent's road vector"]["rms_deg"])
-        assert np.isfinite(methods["linear (ridge) on the road vector, 80 states"]["rms_deg"])
+        assert np.isfinite(methods["linear (ridge) on the literal agent's road vector"]["rms_deg"])
     assert metrics["convergence"]["speedup"] >= 3
     assert {"report.md", "table_2_1.png", "convergence.png", "held_out_headings.png", "agent.safetensors"} <= {
         p.name for p in out.iterdir()}
@@ -168,7 +208,7 @@ def test_cli_table_and_drive_end_to_end(tmp_path):
     assert result.exit_code == 0, result.output
     closed = json.loads((out / "metrics.json").read_text())["closed_loop"]
     assert closed["agent"]["drives"][0]["steps"] == 15 and 0 <= closed["teacher"]["mean_tiles_fraction"] <= 1
-    assert closed["agent_averaged"]["drives"][0]["steps"] == 15
+    assert closed["agent_literal"]["drives"][0]["steps"] == 15
     ridge = closed["peers"]["linear (ridge)"]
     assert ridge["drives"][0]["steps"] == 15 and ridge["drives"][0]["track_seed"] == closed["agent"]["drives"][0]["track_seed"]
     assert "CNN (ALVINN-style)" in closed["peers"] and "linear (ridge)" in (out / "report.md").read_text()
@@ -179,7 +219,7 @@ def test_heading_neighbors_reach_the_heading_tree(tracks):
     train, test = tracks
     agent = _fit(train, heading_neighbors=3)
     assert agent.heading_.n_neighbors == 3
-    x = road_vector(agent.attend(test["view"][:20]), test["path"][:20])
+    x = road_vector(agent.locate(test["view"][:20]), test["path"][:20])
     np.testing.assert_allclose(agent.heading_.predict(x), agent.predict(test["view"][:20], test["path"][:20]))
     with pytest.raises(ValueError, match="heading_neighbors"):
         _fit(train, heading_neighbors=0)
@@ -198,15 +238,16 @@ def test_attend_neighbors_average_the_nearest_states_types(tracks):
         for t in range(len(views)):
             ids = tree.kneighbors(windows[t, i][None], n_neighbors=4, return_distance=False)[0]
             assert located[t, i] == pytest.approx(np.mean([motivation.predict([j])[0] for j in ids]))
-    assert not np.allclose(located, np.round(located))  # it falls between the ranges
+    every = agent.locate(test["view"])
+    assert not np.allclose(every, np.round(every))  # it falls between the ranges
     np.testing.assert_allclose(agent.predict(views, test["path"][:15]),
                                agent.heading_.predict(road_vector(located, test["path"][:15])))
-    one = _fit(train)
+    one = _fit(train, attend_neighbors=1)
     np.testing.assert_array_equal(one.locate(views), one.attend(views))
     with pytest.raises(ValueError, match="attend_neighbors"):
         _fit(train, attend_neighbors=0)
-    with pytest.raises(ValueError, match="0..4"):
-        one.learn_overt(np.full((2, 6), 4.5), test["path"][:2], test["heading"][:2])
+    with pytest.raises(ValueError, match=f"0..{one.n_types - 1}"):
+        one.learn_overt(np.full((2, 6), one.n_types - 0.5), test["path"][:2], test["heading"][:2])
 
 
 def test_road_vector_peer_is_ridge_on_the_heading_trees_input(agent, tracks):

@@ -396,9 +396,29 @@ def _run_navigation(config, out: Path) -> None:
                       + "".join(f", {name} " + (row["status"] if "status" in row else
                                                  f"{row['mean_reward']:.0f} ({row['mean_tiles_fraction']:.1%} tiles)")
                                 for name, row in cl.get("peers", {}).items())
-                      + (f", agent ({cl['agent_averaged']['name']}) {cl['agent_averaged']['mean_reward']:.0f}"
-                         if "agent_averaged" in cl else ""))
+                      + (f", literal agent {cl['agent_literal']['mean_reward']:.0f}" if "agent_literal" in cl else ""))
     console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
+
+
+_BOUNDARY_TYPES = typer.Option(
+    None, min=2, help="Boundary types per attention window (the dissertation: 5; default: the experiment's).")
+_COVERT_EPOCHS = typer.Option(
+    None, min=1, help="Passes of the covert level over the training tracks (default: the experiment's).")
+_ATTEND_NEIGHBORS = typer.Option(
+    None, min=1, help="Nearest states whose boundary types are averaged (1: nearest; default: the experiment's).")
+_HEADING_MERGE = typer.Option(
+    None, min=0.0, help="Heading-tree inputs closer than this merge into a prototype (default: the experiment's).")
+_HEADING_NEIGHBORS = typer.Option(
+    None, min=1, help="Nearest heading prototypes averaged (1: nearest; default: the experiment's).")
+_LITERAL = typer.Option(True, help="Also run the dissertation's agent (one covert epoch, nearest state and prototype).")
+
+
+def _agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge, heading_neighbors,
+                   literal) -> dict:
+    """The experiment's agent settings given on the command line (None: the experiment's default)."""
+    given = {"n_types": boundary_types, "covert_epochs": covert_epochs, "attend_neighbors": attend_neighbors,
+             "heading_merge_threshold": heading_merge, "heading_neighbors": heading_neighbors}
+    return {"literal": literal, **{name: value for name, value in given.items() if value is not None}}
 
 
 @navigation_app.command("table")
@@ -410,8 +430,12 @@ def navigation_table(
     recordings: Path = typer.Option(None, help="Use these recorded tracks (navigation collect) instead of recording."),
     cnn: bool = typer.Option(True, help="Train the CNN peer (needs torch)."),
     drive_tracks: int = typer.Option(0, min=0, help="Also drive this many unseen tracks in closed loop."),
-    attend_neighbors: int = typer.Option(1, min=1, help="Nearest states whose boundary types are averaged (1: nearest)."),
-    heading_neighbors: int = typer.Option(1, min=1, help="Nearest heading prototypes averaged (1: nearest)."),
+    boundary_types: int = _BOUNDARY_TYPES,
+    covert_epochs: int = _COVERT_EPOCHS,
+    attend_neighbors: int = _ATTEND_NEIGHBORS,
+    heading_merge: float = _HEADING_MERGE,
+    heading_neighbors: int = _HEADING_NEIGHBORS,
+    literal: bool = _LITERAL,
     seed: int = typer.Option(0, help="Seeds the tracks, the agents and the peers."),
 ) -> None:
     """Table 2.1: heading error of IHDR and LBIHDR agents beside ridge and CNN peers; Figs. 2.9-2.11."""
@@ -419,7 +443,8 @@ def navigation_table(
 
     config = Config(n_tracks=tracks, n_steps=steps, n_test_tracks=test_tracks, seed=seed, cnn=cnn,
                     recordings=None if recordings is None else str(recordings), n_drive_tracks=drive_tracks,
-                    attend_neighbors=attend_neighbors, heading_neighbors=heading_neighbors)
+                    **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
+                                     heading_neighbors, literal))
     _run_navigation(config, out)
 
 
@@ -431,16 +456,21 @@ def navigation_drive(
     drive_tracks: int = typer.Option(10, min=1, help="Unseen tracks driven."),
     drive_steps: int = typer.Option(1000, min=1, help="Step limit of each drive."),
     cnn: bool = typer.Option(True, help="Also drive the CNN peer (needs torch); the ridge peer always drives."),
-    attend_neighbors: int = typer.Option(1, min=1, help="Nearest states whose boundary types are averaged (1: nearest)."),
-    heading_neighbors: int = typer.Option(1, min=1, help="Nearest heading prototypes averaged (1: nearest)."),
+    boundary_types: int = _BOUNDARY_TYPES,
+    covert_epochs: int = _COVERT_EPOCHS,
+    attend_neighbors: int = _ATTEND_NEIGHBORS,
+    heading_merge: float = _HEADING_MERGE,
+    heading_neighbors: int = _HEADING_NEIGHBORS,
+    literal: bool = _LITERAL,
     seed: int = typer.Option(0, help="Seeds the tracks and the agent."),
 ) -> None:
     """Closed loop: the agent trained on recorded tracks drives unseen ones, beside the teacher and the peers."""
     from cortexdev.experiments.navigation import Config
 
     config = Config(n_tracks=tracks, n_steps=steps, seed=seed, table=False, n_drive_tracks=drive_tracks,
-                    drive_steps=drive_steps, cnn=cnn, attend_neighbors=attend_neighbors,
-                    heading_neighbors=heading_neighbors)
+                    drive_steps=drive_steps, cnn=cnn,
+                    **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
+                                     heading_neighbors, literal))
     _run_navigation(config, out)
 
 

@@ -37,7 +37,8 @@ from pathlib import Path
 import numpy as np
 
 from cortexdev.navigation import convergence
-from cortexdev.navigation.agent import NavigationAgent
+from cortexdev.navigation.agent import ATTEND_NEIGHBORS, BOUNDARY_TYPES, COVERT_EPOCHS, NavigationAgent
+from cortexdev.navigation.road import boundary_types
 
 __all__ = ["Config", "DISSERTATION", "Result", "closed_loop", "run", "write"]
 
@@ -51,6 +52,9 @@ DISSERTATION = {
 }
 PROTOCOLS = ("resubstitution", "one_in_six", "held_out_tracks")
 HEADING_TREES = {"LBIHDR": "lbihdr", "IHDR": "ihdr"}
+LITERAL = {"n_types": 5, "covert_epochs": 1, "attend_neighbors": 1, "heading_neighbors": 1, "heading_merge_threshold": 0.0}
+"""The dissertation's agent: what differs from the defaults."""
+LITERAL_SUFFIX = ", literal"
 
 
 @dataclass
@@ -71,18 +75,23 @@ class Config:
     """Seeds the tracks, the noise, the agents and the CNN."""
     recordings: str | None = None
     """A folder of ``track_NNN.npz`` from ``navigation collect`` to use instead of recording (first n_tracks)."""
+    n_types: int = BOUNDARY_TYPES
+    """Boundary types of the agent's windows (the dissertation: 5); the teacher's come from the recorded edges."""
     n_neighbors: int = 5
     """k of the agent's prototype updating queues."""
+    covert_epochs: int = COVERT_EPOCHS
+    """Passes of the covert level over the training tracks (1: each frame once)."""
     heading_tolerance: float = 0.01
     """Radians: the teacher imposes the heading when the retrieved one is further off (step 10)."""
     heading_neighbors: int = 1
     """Nearest prototypes the heading tree averages (1: the dissertation's nearest one)."""
-    attend_neighbors: int = 1
+    attend_neighbors: int = ATTEND_NEIGHBORS
     """Nearest states whose boundary types the heading tree reads, averaged (1: the nearest state's)."""
-    averaged: tuple | None = (80, 5)
-    """Also fill Table 2.1 with, and drive, agents that average the boundary types of this many nearest
-    states and the headings of this many nearest prototypes (chosen on seed-1 tracks, see the report);
-    None: no such rows."""
+    heading_merge_threshold: float = 0.0
+    """epsilon of step 8: a heading-tree input closer than this to a prototype is merged into it."""
+    literal: bool = True
+    """Also fill Table 2.1 with, and drive, the dissertation's agent on the same frames: one covert epoch,
+    the nearest state's type, the nearest prototype's heading, every frame a prototype."""
     ridge_alpha: float = 10.0
     """Penalty of the linear baseline."""
     cnn: bool = True
@@ -132,7 +141,7 @@ def _load(config: Config, progress) -> list[dict]:
 
 
 def _select(tracks: list[dict], masks: list[np.ndarray]) -> list[dict]:
-    keys = ("view", "path", "boundary_type", "heading")
+    keys = ("view", "path", "boundary_type", "heading", "edge_x")
     return [{key: track[key][mask] for key in keys} for track, mask in zip(tracks, masks) if mask.any()]
 
 
@@ -163,42 +172,53 @@ def _time_per_frame_ms(predict, views, paths, n: int) -> float:
     return 1e3 * (time.perf_counter() - start) / n
 
 
-def train_agents(train: list[dict], config: Config) -> dict[str, NavigationAgent]:
-    """One covert level trained track by track, then an LBIHDR and an IHDR heading tree on its outputs."""
-    covert = NavigationAgent(n_neighbors=config.n_neighbors, heading_tolerance=config.heading_tolerance,
-                             heading_neighbors=config.heading_neighbors, attend_neighbors=config.attend_neighbors,
-                             random_state=config.seed)
-    for track in train:
-        covert.learn_covert(track["view"], track["boundary_type"])
+def _agent_params(config: Config) -> dict:
+    return {"n_types": config.n_types, "n_neighbors": config.n_neighbors, "covert_epochs": config.covert_epochs,
+            "heading_tolerance": config.heading_tolerance, "heading_neighbors": config.heading_neighbors,
+            "attend_neighbors": config.attend_neighbors, "heading_merge_threshold": config.heading_merge_threshold,
+            "random_state": config.seed}
+
+
+def _train(train: list[dict], params: dict, suffix: str = "") -> dict[str, NavigationAgent]:
+    covert = NavigationAgent(**params)
+    types = [boundary_types(track["edge_x"], covert.n_types) for track in train]
+    for _ in range(covert.covert_epochs):
+        for track, truth in zip(train, types):
+            covert.learn_covert(track["view"], truth)
     attended = [covert.locate(track["view"]) for track in train]
     agents = {}
     for name, kind in HEADING_TREES.items():
-        agent = copy.deepcopy(covert)
-        agent.heading_tree = kind
+        agent = copy.deepcopy(covert).set_params(heading_tree=kind)
         for track, actions in zip(train, attended):
             agent.learn_overt(actions, track["path"], track["heading"])
-        agents[name] = agent
-    if config.averaged is not None and tuple(config.averaged) != (config.attend_neighbors, config.heading_neighbors):
-        states, prototypes = config.averaged
-        averaging = copy.deepcopy(covert).set_params(attend_neighbors=states, heading_neighbors=prototypes)
-        attended = [averaging.locate(track["view"]) for track in train]
-        for name, kind in HEADING_TREES.items():
-            agent = copy.deepcopy(averaging).set_params(heading_tree=kind)
-            for track, actions in zip(train, attended):
-                agent.learn_overt(actions, track["path"], track["heading"])
-            agents[f"{name}, {states} states / {prototypes} prototypes"] = agent
+        agents[name + suffix] = agent
+    return agents
+
+
+def train_agents(train: list[dict], config: Config) -> dict[str, NavigationAgent]:
+    """One covert level trained track by track, then an LBIHDR and an IHDR heading tree on its outputs.
+
+    With ``config.literal`` (and defaults other than the dissertation's), the
+    dissertation's agent is trained the same way beside them, under the names
+    ``"LBIHDR, literal"`` and ``"IHDR, literal"``.
+    """
+    params = _agent_params(config)
+    agents = _train(train, params)
+    if config.literal and any(params[key] != value for key, value in LITERAL.items()):
+        agents.update(_train(train, {**params, **LITERAL}, LITERAL_SUFFIX))
     return agents
 
 
 def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, dict, dict[str, NavigationAgent]]:
     train, test = _split(tracks, protocol, config)
     views, paths, headings = (_stack(test, key) for key in ("view", "path", "heading"))
-    types = _stack(test, "boundary_type")
+    edges = _stack(test, "edge_x")
     progress(f"{protocol}: agent on {sum(len(t['heading']) for t in train)} frames")
     start = time.perf_counter()
     agents = train_agents(train, config)
     train_seconds = time.perf_counter() - start
     attended = agents["LBIHDR"].attend(views)
+    types = boundary_types(edges, agents["LBIHDR"].n_types)
     rows, predictions = {}, {}
     for name, agent in agents.items():
         predictions[name] = agent.predict(views, paths)
@@ -227,7 +247,8 @@ def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, di
         }
     covert = {
         "accuracy": float(np.mean(attended == types)),
-        "majority_rate": float(max(np.mean(types == k) for k in range(5))),
+        "majority_rate": float(max(np.mean(types == k) for k in range(agents["LBIHDR"].n_types))),
+        "n_types": int(agents["LBIHDR"].n_types),
         "per_window": np.mean(attended == types, axis=0).tolist(),
     }
     summary = {"methods": rows, "covert": covert, "test_frames": int(len(headings)),
@@ -289,9 +310,9 @@ def _road_vector_peers(agents: dict, config: Config) -> dict:
     from cortexdev.navigation.baselines import RoadVectorHeading
 
     peers = {"linear (ridge) on the agent's road vector": RoadVectorHeading(agents["LBIHDR"], config.ridge_alpha)}
-    for name, agent in agents.items():
-        if name.startswith("LBIHDR, "):
-            peers[f"linear (ridge) on the road vector, {name[8:].split(' / ')[0]}"] = RoadVectorHeading(agent, config.ridge_alpha)
+    if "LBIHDR" + LITERAL_SUFFIX in agents:
+        peers["linear (ridge) on the literal agent's road vector"] = RoadVectorHeading(
+            agents["LBIHDR" + LITERAL_SUFFIX], config.ridge_alpha)
     return peers
 
 
@@ -338,11 +359,9 @@ def run(config: Config = Config(), progress: Callable[[str], None] | None = None
         progress("closed loop: teacher on the same tracks")
         metrics["closed_loop"] = {"agent": agent_drive, "teacher": closed_loop(None, unseen, config),
                                   "peers": _drive_peers(tracks, unseen, config, progress), "target_mean_reward": 700}
-        averaged = [name for name in agents if name.startswith("LBIHDR, ")]
-        if averaged:
-            progress(f"closed loop: the agent {averaged[0][8:]}")
-            metrics["closed_loop"]["agent_averaged"] = dict(closed_loop(agents[averaged[0]], unseen, config),
-                                                            name=averaged[0])
+        if "LBIHDR" + LITERAL_SUFFIX in agents:
+            progress("closed loop: the literal agent")
+            metrics["closed_loop"]["agent_literal"] = closed_loop(agents["LBIHDR" + LITERAL_SUFFIX], unseen, config)
     metrics["seconds"] = time.perf_counter() - start
     return Result(config, metrics, None if agents is None else agents["LBIHDR"], held_out, convergence_result)
 
@@ -428,16 +447,18 @@ def report(m: dict) -> str:
             lines.append(f"| {method} | {values} | {row['test_ms_per_frame']:.2f} | {ref_text} |")
         lines += ["", "Heading spread (std of the teacher's heading over the test frames): " + ", ".join(
             f"{p} {t[p]['heading_std_deg']:.1f}°" for p in PROTOCOLS) + ".", "",
-            "Covert behaviour (largest-Q boundary type of the nearest state vs ground truth, test frames): " + ", ".join(
+            f"Covert behaviour (largest-Q boundary type of the nearest state vs ground truth, "
+            f"{c.get('n_types', 5)} types per window, test frames): " + ", ".join(
             f"{p} {t[p]['covert']['accuracy']:.1%} (majority type {t[p]['covert']['majority_rate']:.1%})"
             for p in PROTOCOLS) + ".", "",
-            f"The agent reads each window as the mean boundary type of its {c['attend_neighbors']} nearest state(s) and "
-            f"answers with the mean heading of the heading tree's {c['heading_neighbors']} nearest prototype(s) "
-            "(1 and 1: the dissertation's retrieval). The rows \"N states / M prototypes\" average instead, on the "
-            "same covert level; N and M were chosen on other recordings (seed 1; five tracks, one where the car "
-            "turned round left out, three trained and two held out) by LBIHDR's mean of the two disjoint errors, "
-            "among (N, M) = (1, 1), (5, 1), (10, 1), (20, 1), (5, 5), (10, 5), (20, 5), (40, 5), (80, 5), (40, 10), "
-            "(80, 10). Averaging lowers the heading error, but see the closed loop below.",
+            f"The agent's covert level learns the training tracks {c['covert_epochs']} time(s) over; it reads "
+            f"each window as the mean boundary type of its {c['attend_neighbors']} nearest state(s), merges "
+            f"heading-tree inputs closer than {c['heading_merge_threshold']} (step 8), and answers with the mean heading of the heading tree's {c['heading_neighbors']} nearest prototype(s). "
+            "The rows \"..., literal\" are the dissertation's agent on the same frames: one covert epoch, the middle "
+            "of the nearest state's range, every frame a heading prototype, the nearest prototype's heading. "
+            "The defaults were chosen on other recordings (seed 1, two folds of six tracks with no turn-round, "
+            "four trained and two held out, and 1 frame in 6), by LBIHDR's mean disjoint error: see "
+            "`docs/benchmarks.md`.",
             "",
             "The rows \"linear (ridge) on ... road vector\" fit a ridge regression to exactly what the heading "
             "trees read (a covert level's six attended locations and the path): set beside the tree rows of the same "
@@ -459,9 +480,9 @@ def report(m: dict) -> str:
                   f"{len(cl['agent']['drives'])} tracks, {c['drive_steps']}-step limit, the teacher's speed control.\n",
                   "| driver | mean reward | tiles visited |", "|---|---|---|",
                   f"| agent (LBIHDR) | {cl['agent']['mean_reward']:.0f} | {cl['agent']['mean_tiles_fraction']:.1%} |"]
-        if "agent_averaged" in cl:
-            avg = cl["agent_averaged"]
-            lines.append(f"| agent ({avg['name']}) | {avg['mean_reward']:.0f} | {avg['mean_tiles_fraction']:.1%} |")
+        if "agent_literal" in cl:
+            lit = cl["agent_literal"]
+            lines.append(f"| agent (LBIHDR, literal) | {lit['mean_reward']:.0f} | {lit['mean_tiles_fraction']:.1%} |")
         lines.append(f"| teacher (no noise) | {cl['teacher']['mean_reward']:.0f} | {cl['teacher']['mean_tiles_fraction']:.1%} |")
         for name, row in cl.get("peers", {}).items():
             lines.append(f"| {name}, trained on the same frames | {row['status']} | |" if "status" in row else

@@ -11,7 +11,8 @@ and :class:`~cortexdev.motivation.MotivationalSystem`. Per frame and window:
 2. update the tree with the window and a*(t), the best action of the matched
    state (step 4: merged into a prototype closer than ``merge_threshold``,
    otherwise kept as a new state; the prototype is the pair (r(t), a*(t)) of §2.4);
-3. choose an internal action (a boundary type a1..a5) by Boltzmann
+3. choose an internal action (a boundary type: a1..a5 in the dissertation,
+   ``n_types`` ranges here) by Boltzmann
    exploration at the matched state; the teacher rewards it +1 if it is the
    window's ground-truth type and -1 otherwise (§2.7.2, step 5);
 4. the reward updates every queued state by Eq. 2.9 (step 6), the new state
@@ -22,7 +23,7 @@ The attended boundary location e_i is the middle column of the chosen range
 (§2.2). Predicting, the action is the largest-Q action of the nearest state.
 
 *Overt behaviour.* The road vector e = (e_1..e_6), centred on each window and
-divided by a range width (16 px), plus the desired path (10 points, metres,
+divided by a range width (16 px for five types), plus the desired path (10 points, metres,
 divided by ``PATH_SCALE``) form the 26-d input of the seventh tree (LBIHDR or
 IHDR regressor). Per frame (steps 7-10): retrieve the heading of the nearest
 state; if it is within ``heading_tolerance`` of the teacher's heading it is
@@ -30,8 +31,8 @@ kept as the prototype's action, otherwise the teacher imposes his heading;
 the tree is updated with that pair (merged below ``heading_merge_threshold``,
 else saved).
 
-:meth:`partial_fit` runs a call's frames through the covert level first,
-then through the overt level with e from the covert behaviour *as learned*
+:meth:`partial_fit` runs a call's frames through the covert level first
+(``covert_epochs`` times), then through the overt level with e from the covert behaviour *as learned*
 (:meth:`attend`, the largest-Q types), not from the exploratory actions taken
 while learning: in Fig. 2.12 the teacher supervises the heading on the edge
 points the covert module provides, and teaching it on exploration noise (44 %
@@ -68,27 +69,38 @@ from cortexdev.navigation.road import (
 )
 from cortexdev.tree import IHDRRegressor, LBIHDRClassifier, LBIHDRRegressor
 
-__all__ = ["HEADING_TREES", "NavigationAgent", "PATH_SCALE", "attended_locations", "road_vector"]
+__all__ = ["ATTEND_NEIGHBORS", "BOUNDARY_TYPES", "COVERT_EPOCHS", "HEADING_TREES", "MERGE_REPEATS", "NavigationAgent",
+           "PATH_SCALE", "attended_locations", "road_vector"]
 
 HEADING_TREES = {"lbihdr": LBIHDRRegressor, "ihdr": IHDRRegressor}
 """The seventh tree's kinds."""
+ATTEND_NEIGHBORS = 40
+"""Default nearest states whose boundary types a window reads (chosen on seed-1 recordings: docs/benchmarks.md)."""
+BOUNDARY_TYPES = 10
+"""Default boundary types per window (the dissertation: 5; chosen with ATTEND_NEIGHBORS)."""
+COVERT_EPOCHS = 5
+"""Default passes of :meth:`NavigationAgent.partial_fit` through the covert level (chosen with ATTEND_NEIGHBORS)."""
+MERGE_REPEATS = 1e-3
+"""Default covert merge threshold: below the smallest distance of two distinct windows (1/255)."""
 PATH_SCALE = 10.0
 """Metres per unit of the path part of the heading tree's input (the path spans about 35 m ahead)."""
-_RANGE = WINDOW_SHAPE[1] / N_TYPES
 _VIEW_SHAPE = (VIEW_ROWS[1] - VIEW_ROWS[0], FRAME_SHAPE[1], 3)
 _N_WINDOWS = len(WINDOW_ORIGINS)
 
 
-def attended_locations(actions) -> np.ndarray:
+def attended_locations(actions, n_types: int = BOUNDARY_TYPES) -> np.ndarray:
     """Attended boundary location (frame column) of boundary types (..., 6): the middle of each range (§2.2)."""
     x0 = np.array([x for x, _ in WINDOW_ORIGINS], dtype=np.float64)
-    return x0 + _RANGE * (np.asarray(actions, dtype=np.float64) + 0.5)
+    return x0 + WINDOW_SHAPE[1] / n_types * (np.asarray(actions, dtype=np.float64) + 0.5)
 
 
-def road_vector(actions, paths) -> np.ndarray:
-    """Input of the heading tree (n, 6 + 20): e centred per window in range widths, then the path / PATH_SCALE."""
+def road_vector(actions, paths, n_types: int = BOUNDARY_TYPES) -> np.ndarray:
+    """Input of the heading tree (n, 6 + 20): e centred per window in range widths, then the path / PATH_SCALE.
+
+    ``actions`` are boundary types of ``n_types`` ranges (or neighbour means of them).
+    """
     centre = np.array([x + WINDOW_SHAPE[1] / 2 for x, _ in WINDOW_ORIGINS])
-    e = (attended_locations(actions) - centre) / _RANGE
+    e = (attended_locations(actions, n_types) - centre) / (WINDOW_SHAPE[1] / n_types)
     paths = np.asarray(paths, dtype=np.float64)
     return np.hstack([e, paths.reshape(len(paths), -1) / PATH_SCALE])
 
@@ -99,11 +111,30 @@ class NavigationAgent(BaseEstimator):
 
     Parameters
     ----------
+    n_types : int, default ``BOUNDARY_TYPES`` (10)
+        Boundary types (internal actions) per window: the window's 80 columns
+        cut into this many equal ranges. The dissertation has five (a1..a5,
+        16 px each); ten 8-px ranges are learned less often right (about
+        90 % of held-out windows against 96 %), but the heading read from
+        them is better (see docs/benchmarks.md). The teacher's types must be
+        given for this many ranges (``road.boundary_types(edge_x, n_types)``).
     n_neighbors : int, default 5
         k of each prototype updating queue: the retrieved states a reward
         updates (besides the new state of the window itself).
-    merge_threshold : float, default 0.0
-        epsilon of step 4 (window pixels in [0, 1]); 0 keeps every window.
+    merge_threshold : float, default ``MERGE_REPEATS`` (1e-3)
+        epsilon of step 4 (window pixels in [0, 1]). Two distinct windows
+        differ by at least 1/255, so the default merges only a window seen
+        again (the next covert epoch) into its own state and keeps every other
+        window as a state of its own; 0 keeps even repeats apart.
+    covert_epochs : int, default ``COVERT_EPOCHS`` (5)
+        Times :meth:`partial_fit` runs its frames through the covert level
+        (steps 1-6) before the overt level learns. A window's state gets its
+        Q-values from the rewards of the few windows whose queues it joins
+        (4 updates in one pass, median); like the repeated images of
+        Figs. 2.9-2.10 it needs more visits to converge. With five types, on
+        recorded tracks held out, the largest-Q type is right for about 85 %
+        of windows after one pass and 95 % after three (1-NN with the true
+        types: 97 %).
     heading_tree : {"lbihdr", "ihdr"}, default "lbihdr"
         The seventh tree.
     heading_merge_threshold : float, default 0.0
@@ -114,11 +145,13 @@ class NavigationAgent(BaseEstimator):
     heading_neighbors : int, default 1
         The heading tree answers with the mean heading of this many nearest
         prototypes; 1 is the dissertation's retrieval of the nearest one.
-    attend_neighbors : int, default 1
+    attend_neighbors : int, default ``ATTEND_NEIGHBORS`` (40)
         The attended location of a window that the heading tree reads: the
         mean of the largest-Q boundary types of this many nearest states
         (:meth:`locate`), so that it can fall between the five ranges; 1 is
-        the dissertation's middle of the nearest state's range.
+        the dissertation's middle of the nearest state's range. Averaging
+        reads the covert level as a population code: many states that each
+        know one range place the edge finer than any one of them.
     capacity : int, default 200
         Prototypes at which a leaf of any tree matures.
     n_clusters : int, default 6
@@ -145,10 +178,13 @@ class NavigationAgent(BaseEstimator):
         Frames through the covert level.
     """
 
-    def __init__(self, n_neighbors=5, merge_threshold=0.0, heading_tree="lbihdr", heading_merge_threshold=0.0,
-                 heading_tolerance=0.01, heading_neighbors=1, attend_neighbors=1, capacity=200, n_clusters=6,
-                 discount=0.1, temperature=None, random_state=None):
+    def __init__(self, n_types=BOUNDARY_TYPES, n_neighbors=5, merge_threshold=MERGE_REPEATS,
+                 covert_epochs=COVERT_EPOCHS, heading_tree="lbihdr", heading_merge_threshold=0.0,
+                 heading_tolerance=0.01, heading_neighbors=1, attend_neighbors=ATTEND_NEIGHBORS, capacity=200,
+                 n_clusters=6, discount=0.1, temperature=None, random_state=None):
+        self.n_types = n_types
         self.n_neighbors = n_neighbors
+        self.covert_epochs = covert_epochs
         self.heading_neighbors = heading_neighbors
         self.attend_neighbors = attend_neighbors
         self.merge_threshold = merge_threshold
@@ -178,18 +214,19 @@ class NavigationAgent(BaseEstimator):
             Teacher headings, radians.
         """
         views, paths = self._check_frames(views, paths)
-        boundary_types = _check_types(boundary_types, len(views))
-        headings = _check_headings(headings, len(views))
         self._check_params()
-        self.learn_covert(views, boundary_types)
+        boundary_types = _check_types(boundary_types, len(views), self.n_types)
+        headings = _check_headings(headings, len(views))
+        for _ in range(self.covert_epochs):
+            self.learn_covert(views, boundary_types)
         return self.learn_overt(self.locate(views), paths, headings)
 
     def fit(self, views, paths, boundary_types, headings) -> "NavigationAgent":
         """Forget everything learned, then :meth:`partial_fit` (bad input raises first, forgetting nothing)."""
         views, paths = self._check_frames(views, paths)
-        _check_types(boundary_types, len(views))
-        _check_headings(headings, len(views))
         self._check_params()
+        _check_types(boundary_types, len(views), self.n_types)
+        _check_headings(headings, len(views))
         for name in [key for key in vars(self) if key.endswith("_")]:
             delattr(self, name)
         return self.partial_fit(views, paths, boundary_types, headings)
@@ -197,8 +234,8 @@ class NavigationAgent(BaseEstimator):
     def learn_covert(self, views, boundary_types) -> np.ndarray:
         """Covert behaviour (steps 1-6) on each frame; returns the internal actions taken, (n, 6) int64."""
         views, _ = self._check_frames(views)
-        boundary_types = _check_types(boundary_types, len(views))
         self._check_params()
+        boundary_types = _check_types(boundary_types, len(views), self.n_types)
         if not hasattr(self, "windows_"):
             self._build_covert()
         windows = _window_inputs(views)
@@ -216,11 +253,11 @@ class NavigationAgent(BaseEstimator):
         ``actions`` are boundary types 0..4 (:meth:`attend`) or, with
         ``attend_neighbors > 1``, their neighbour means (:meth:`locate`).
         """
-        actions = _check_locations(actions)
+        self._check_params()
+        actions = _check_locations(actions, self.n_types)
         paths = _check_paths(paths, len(actions))
         headings = _check_headings(headings, len(actions))
-        self._check_params()
-        inputs = road_vector(actions, paths)
+        inputs = road_vector(actions, paths, self.n_types)
         if not hasattr(self, "heading_"):
             seed = int(self._seeds(_N_WINDOWS * 2 + 1)[-1])
             self.heading_ = HEADING_TREES[self.heading_tree](
@@ -277,7 +314,7 @@ class NavigationAgent(BaseEstimator):
         """Heading (radians, (n,)) of each frame: attend (:meth:`locate`), then retrieve from the heading tree."""
         self._check_fitted("heading_")
         views, paths = self._check_frames(views, paths)
-        return self.heading_.predict(road_vector(self.locate(views), paths))
+        return self.heading_.predict(road_vector(self.locate(views), paths, self.n_types))
 
     # -- internals -----------------------------------------------------------------------------------------
 
@@ -285,7 +322,7 @@ class NavigationAgent(BaseEstimator):
         tree, motivation = self.windows_[i], self.motivation_[i]
         x = x[None, :]
         if not hasattr(tree, "tree_"):  # the first window: it becomes state 0, knowing nothing
-            tree.partial_fit(x, [0], classes=np.arange(N_TYPES))
+            tree.partial_fit(x, [0], classes=np.arange(self.n_types))
             queue = np.array([0])
         else:
             k = min(self.n_neighbors, tree.n_prototypes_)
@@ -311,7 +348,7 @@ class NavigationAgent(BaseEstimator):
             for seed in seeds[:_N_WINDOWS]
         ]
         self.motivation_ = [
-            MotivationalSystem(N_TYPES, self.n_neighbors + 1, self.discount, temperature=self.temperature,
+            MotivationalSystem(self.n_types, self.n_neighbors + 1, self.discount, temperature=self.temperature,
                                random_state=int(seed))
             for seed in seeds[_N_WINDOWS:2 * _N_WINDOWS]
         ]
@@ -322,7 +359,12 @@ class NavigationAgent(BaseEstimator):
         return np.random.SeedSequence(self.random_state).generate_state(n)
 
     def _check_params(self) -> None:
-        for name in ("n_neighbors", "heading_neighbors", "attend_neighbors", "capacity", "n_clusters"):
+        if not is_int(self.n_types) or self.n_types < 2:
+            raise ValueError(f"n_types must be an int >= 2, got {self.n_types!r}")
+        if hasattr(self, "motivation_") and self.motivation_[0].n_actions != self.n_types:
+            raise ValueError(f"n_types={self.n_types!r}, but the covert level was built with "
+                             f"{self.motivation_[0].n_actions} boundary types")
+        for name in ("n_neighbors", "covert_epochs", "heading_neighbors", "attend_neighbors", "capacity", "n_clusters"):
             value = getattr(self, name)
             if not is_int(value) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
@@ -372,28 +414,28 @@ def _check_paths(paths, n: int) -> np.ndarray:
     return paths
 
 
-def _check_types(types, n: int | None) -> np.ndarray:
+def _check_types(types, n: int | None, n_types: int) -> np.ndarray:
     types = np.asarray(types)
     expected = (len(types) if n is None else n, _N_WINDOWS)
     if types.shape != expected or not len(types):
         raise ValueError(f"boundary types must have shape {expected}, one per frame and window, got {types.shape}")
     if types.dtype.kind not in "iu":
-        raise ValueError(f"boundary types must be integers 0..{N_TYPES - 1}, got dtype {types.dtype}")
-    if types.min() < 0 or types.max() >= N_TYPES:
-        raise ValueError(f"boundary types must be in 0..{N_TYPES - 1}, got values {types.min()}..{types.max()}")
+        raise ValueError(f"boundary types must be integers 0..{n_types - 1}, got dtype {types.dtype}")
+    if types.min() < 0 or types.max() >= n_types:
+        raise ValueError(f"boundary types must be in 0..{n_types - 1}, got values {types.min()}..{types.max()}")
     return types.astype(np.int64)
 
 
-def _check_locations(actions) -> np.ndarray:
-    """Boundary types (int) or neighbour means of them (float), (n, 6), within 0..4."""
+def _check_locations(actions, n_types: int) -> np.ndarray:
+    """Boundary types (int) or neighbour means of them (float), (n, 6), within 0..n_types-1."""
     actions = np.asarray(actions)
     if actions.ndim != 2 or actions.shape[1] != _N_WINDOWS or not len(actions):
         raise ValueError(f"boundary types must have shape (n, {_N_WINDOWS}), one per frame and window, got {actions.shape}")
     if actions.dtype.kind not in "iuf":
-        raise ValueError(f"boundary types must be numbers in 0..{N_TYPES - 1}, got dtype {actions.dtype}")
+        raise ValueError(f"boundary types must be numbers in 0..{n_types - 1}, got dtype {actions.dtype}")
     actions = actions.astype(np.float64)
-    if not np.isfinite(actions).all() or actions.min() < 0 or actions.max() > N_TYPES - 1:
-        raise ValueError(f"boundary types must be in 0..{N_TYPES - 1}, got values {actions.min()}..{actions.max()}")
+    if not np.isfinite(actions).all() or actions.min() < 0 or actions.max() > n_types - 1:
+        raise ValueError(f"boundary types must be in 0..{n_types - 1}, got values {actions.min()}..{actions.max()}")
     return actions
 
 

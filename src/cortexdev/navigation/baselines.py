@@ -75,7 +75,7 @@ class RoadVectorHeading:
     def _inputs(self, views, paths) -> np.ndarray:
         views = np.asarray(views)
         _path_inputs(paths, len(views))  # the same shape check as the other peers
-        return road_vector(self.agent.locate(views), paths)
+        return road_vector(self.agent.locate(views), paths, self.agent.n_types)
 
     def fit(self, views, paths, headings) -> "RoadVectorHeading":
         self.model_ = Ridge(alpha=self.alpha).fit(self._inputs(views, paths), np.asarray(headings, dtype=np.float64))

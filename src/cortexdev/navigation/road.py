@@ -121,13 +121,19 @@ def attention_windows(view: np.ndarray) -> np.ndarray:
     return np.stack([view[..., y0 - top:y0 - top + height, x0:x0 + width, :] for x0, y0 in WINDOW_ORIGINS], axis=-4)
 
 
-def boundary_types(edge_x) -> np.ndarray:
-    """Boundary type 0..4 (a1..a5) of edge crossings ``edge_x`` (..., 6) in frame columns."""
+def boundary_types(edge_x, n_types: int = N_TYPES) -> np.ndarray:
+    """Boundary type 0..n_types-1 (a1..a5 by default) of edge crossings ``edge_x`` (..., 6) in frame columns.
+
+    The window's width is cut into ``n_types`` equal ranges; an edge left of
+    the window is the first type, right of it the last.
+    """
+    if isinstance(n_types, bool) or not isinstance(n_types, (int, np.integer)) or n_types < 2:
+        raise ValueError(f"n_types must be an int >= 2, got {n_types!r}")
     edge_x = np.asarray(edge_x, dtype=np.float64)
     x0 = np.array([x for x, _ in WINDOW_ORIGINS], dtype=np.float64)
     offset = np.nan_to_num(edge_x - x0, nan=0.0)
-    width = WINDOW_SHAPE[1] / N_TYPES
-    return np.clip(np.floor(offset / width), 0, N_TYPES - 1).astype(np.int64)
+    width = WINDOW_SHAPE[1] / n_types
+    return np.clip(np.floor(offset / width), 0, n_types - 1).astype(np.int64)
 
 
 def _to_frame(points: np.ndarray, position: np.ndarray, angle: float, zoom: float) -> np.ndarray:
