@@ -410,7 +410,7 @@ _HEADING_MERGE = typer.Option(
     None, min=0.0, help="Heading-tree inputs closer than this merge into a prototype (default: the experiment's).")
 _HEADING_NEIGHBORS = typer.Option(
     None, min=1, help="Nearest heading prototypes averaged (1: nearest; default: the experiment's).")
-_LITERAL = typer.Option(True, help="Also run the dissertation's agent (one covert epoch, nearest state and prototype).")
+_LITERAL = typer.Option(True, help="Also run the dissertation's agent (five types, one covert epoch, nearest state and prototype).")
 
 
 def _agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge, heading_neighbors,

@@ -90,8 +90,8 @@ class Config:
     heading_merge_threshold: float = 0.0
     """epsilon of step 8: a heading-tree input closer than this to a prototype is merged into it."""
     literal: bool = True
-    """Also fill Table 2.1 with, and drive, the dissertation's agent on the same frames: one covert epoch,
-    the nearest state's type, the nearest prototype's heading, every frame a prototype."""
+    """Also fill Table 2.1 with, and drive, the dissertation's agent on the same frames: five boundary types,
+    one covert epoch, the nearest state's type, the nearest prototype's heading, every frame a prototype."""
     ridge_alpha: float = 10.0
     """Penalty of the linear baseline."""
     cnn: bool = True
@@ -451,10 +451,11 @@ def report(m: dict) -> str:
             f"{c.get('n_types', 5)} types per window, test frames): " + ", ".join(
             f"{p} {t[p]['covert']['accuracy']:.1%} (majority type {t[p]['covert']['majority_rate']:.1%})"
             for p in PROTOCOLS) + ".", "",
-            f"The agent's covert level learns the training tracks {c['covert_epochs']} time(s) over; it reads "
+            f"The agent's covert level learns {c.get('n_types', 5)} boundary types per window, the training "
+            f"tracks {c['covert_epochs']} time(s) over; it reads "
             f"each window as the mean boundary type of its {c['attend_neighbors']} nearest state(s), merges "
             f"heading-tree inputs closer than {c['heading_merge_threshold']} (step 8), and answers with the mean heading of the heading tree's {c['heading_neighbors']} nearest prototype(s). "
-            "The rows \"..., literal\" are the dissertation's agent on the same frames: one covert epoch, the middle "
+            "The rows \"..., literal\" are the dissertation's agent on the same frames: five types, one covert epoch, the middle "
             "of the nearest state's range, every frame a heading prototype, the nearest prototype's heading. "
             "The defaults were chosen on other recordings (seed 1, two folds of six tracks with no turn-round, "
             "four trained and two held out, and 1 frame in 6), by LBIHDR's mean disjoint error: see "
@@ -462,8 +463,8 @@ def report(m: dict) -> str:
             "",
             "The rows \"linear (ridge) on ... road vector\" fit a ridge regression to exactly what the heading "
             "trees read (a covert level's six attended locations and the path): set beside the tree rows of the same "
-            "covert level, they separate what the tree loses from what reading each window as one of five boundary "
-            "types loses; the ridge and CNN on the view see the edges unquantised.",
+            "covert level, they separate what the tree loses from what reading each window through boundary types "
+            "loses; the ridge and CNN on the view see the edges unquantised.",
             "",
             "The agent's test time covers the six window queries and the heading tree, one frame at a time.",
             "The dissertation's disjoint test is the 1-in-6 protocol. Its 4000 frames at 4 Hz from one "
