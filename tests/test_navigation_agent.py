@@ -263,3 +263,21 @@ def test_road_vector_peer_is_ridge_on_the_heading_trees_input(agent, tracks):
                                reference.predict(road_vector(agent.locate(test["view"]), test["path"])))
     with pytest.raises(ValueError, match="paths must have shape"):
         peer.predict(test["view"][:3], test["path"][:2])
+
+
+@pytest.mark.slow
+def test_default_table_orders_the_trees_and_beats_the_linear_peer_on_held_out_tracks():
+    """The default experiment (seed 0, about 7 minutes without the CNN): the orderings issue 6 asks for.
+
+    LBIHDR's disjoint heading error below IHDR's on both protocols, and below
+    the ridge regression on the view on held-out tracks; top-5 updating
+    converges at least 3x faster than top-1.
+    """
+    result = experiment.run(experiment.Config(cnn=False, literal=False))
+    table = result.metrics["table_2_1"]
+    for protocol in ("one_in_six", "held_out_tracks"):
+        methods = table[protocol]["methods"]
+        assert methods["LBIHDR"]["rms_deg"] < methods["IHDR"]["rms_deg"], (protocol, methods)
+    held_out = table["held_out_tracks"]["methods"]
+    assert held_out["LBIHDR"]["rms_deg"] < held_out["linear (ridge)"]["rms_deg"], held_out
+    assert result.metrics["convergence"]["speedup"] >= 3
