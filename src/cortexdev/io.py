@@ -101,7 +101,10 @@ def register(cls: type) -> type:
     cls : type
         A learner (has ``get_params(deep=False)`` and is re-created with
         ``cls(**params)``) or a dataclass (re-created from its ``__init__``
-        fields).
+        fields). A learner may name, in a class attribute
+        ``_params_before_saved``, the values of parameters added after files
+        were written with it: such a file lacks them and loads with those
+        values, so an old model keeps behaving as it did.
 
     Returns
     -------
@@ -408,7 +411,10 @@ class _Decoder:
 
     def learner(self, node: dict):
         cls = _resolve(node["class"], "learner")
-        model = cls(**{key: self.value(item) for key, item in node["params"].items()})
+        # A parameter added after a file was written takes the value the model then had, not today's default.
+        params = {**getattr(cls, "_params_before_saved", {}),
+                  **{key: self.value(item) for key, item in node["params"].items()}}
+        model = cls(**params)
         for key, item in node["state"].items():
             value = self.value(item)
             if not _is_state(key, value):

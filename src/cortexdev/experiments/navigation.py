@@ -53,7 +53,7 @@ DISSERTATION = {
 PROTOCOLS = ("resubstitution", "one_in_six", "held_out_tracks")
 HEADING_TREES = {"LBIHDR": "lbihdr", "IHDR": "ihdr"}
 LITERAL = {"n_types": 5, "covert_epochs": 1, "attend_neighbors": 1, "heading_neighbors": 1, "heading_merge_threshold": 0.0}
-"""The dissertation's agent: what differs from the defaults."""
+"""The dissertation's agent's settings (the literal rows)."""
 LITERAL_SUFFIX = ", literal"
 
 

@@ -178,6 +178,9 @@ class NavigationAgent(BaseEstimator):
         Frames through the covert level.
     """
 
+    _params_before_saved = {"n_types": 5, "covert_epochs": 1}
+    """What an agent saved before these parameters existed was built with (read by :func:`cortexdev.io.load`)."""
+
     def __init__(self, n_types=BOUNDARY_TYPES, n_neighbors=5, merge_threshold=MERGE_REPEATS,
                  covert_epochs=COVERT_EPOCHS, heading_tree="lbihdr", heading_merge_threshold=0.0,
                  heading_tolerance=0.01, heading_neighbors=1, attend_neighbors=ATTEND_NEIGHBORS, capacity=200,
