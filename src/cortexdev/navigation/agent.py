@@ -220,8 +220,9 @@ class NavigationAgent(BaseEstimator):
         self._check_params()
         boundary_types = _check_types(boundary_types, len(views), self.n_types)
         headings = _check_headings(headings, len(views))
+        windows = _window_inputs(views)
         for _ in range(self.covert_epochs):
-            self.learn_covert(views, boundary_types)
+            self._learn_covert(windows, boundary_types)
         return self.learn_overt(self.locate(views), paths, headings)
 
     def fit(self, views, paths, boundary_types, headings) -> "NavigationAgent":
@@ -239,21 +240,24 @@ class NavigationAgent(BaseEstimator):
         views, _ = self._check_frames(views)
         self._check_params()
         boundary_types = _check_types(boundary_types, len(views), self.n_types)
+        return self._learn_covert(_window_inputs(views), boundary_types)
+
+    def _learn_covert(self, windows: np.ndarray, boundary_types: np.ndarray) -> np.ndarray:
+        """:meth:`learn_covert` on checked windows (``_window_inputs``) and types: one episode per window."""
         if not hasattr(self, "windows_"):
             self._build_covert()
-        windows = _window_inputs(views)
-        actions = np.empty((len(views), _N_WINDOWS), dtype=np.int64)
+        actions = np.empty((len(windows), _N_WINDOWS), dtype=np.int64)
         for i in range(_N_WINDOWS):
-            for t in range(len(views)):
+            for t in range(len(windows)):
                 actions[t, i] = self._covert_step(i, windows[t, i], int(boundary_types[t, i]))
             self.motivation_[i].end_episode()
-        self.n_frames_seen_ += len(views)
+        self.n_frames_seen_ += len(windows)
         return actions
 
     def learn_overt(self, actions, paths, headings) -> "NavigationAgent":
         """Overt behaviour (steps 7-10): the heading tree learns from the covert ``actions`` (n, 6) and paths.
 
-        ``actions`` are boundary types 0..4 (:meth:`attend`) or, with
+        ``actions`` are boundary types 0..n_types-1 (:meth:`attend`) or, with
         ``attend_neighbors > 1``, their neighbour means (:meth:`locate`).
         """
         self._check_params()
