@@ -22,6 +22,16 @@ def paper():
 
 
 @pytest.fixture(scope="module")
+def garments():
+    """Five objects that look alike: the first test item of Fashion-MNIST classes 0-4, at 21 x 21."""
+    from skimage.transform import resize
+
+    images, labels = fashion_mnist(split="test")
+    items = np.array([images[np.flatnonzero(labels == c)[0]] for c in range(5)], dtype=np.float64) / 255.0
+    return resize(items, (5, 21, 21), anti_aliasing=True)
+
+
+@pytest.fixture(scope="module")
 def trained(paper):
     """Two epochs of the paper task (§5.8), tested on held-out backgrounds."""
     objects, _, _ = paper
@@ -196,6 +206,97 @@ def test_the_centre_surround_stage_is_a_preprocessing_of_the_images(paper):
             fresh.partial_fit(X[:1], P[:1], T[:1])
         assert not hasattr(fresh, "v2_")
 
+def test_the_type_gate_marks_the_window_neurons_of_the_imposed_type():
+    """type_gate's kernel against a written-out share: IT weight from neurons of the imposed type over all IT weight."""
+    from cortexdev.wwn.kernels import _type_gate
+
+    rng = np.random.default_rng(0)
+    n2, npp, nit = 12, 3, 4
+    T2 = rng.random((n2, npp + nit)) * (rng.random((n2, npp + nit)) < 0.6)
+    T2[5, npp:] = 0.0  # served no type yet
+    ages2 = rng.integers(2, 9, n2)
+    ages2[7] = 1  # never fired
+    it_top_down = np.array([1.0, 0.0, 0.6, 0.9])  # IT's top-down pre-response to the imposed TM
+    ages_it = np.array([5, 3, 4, 1])  # IT neuron 3 never fired: it stands for nothing yet
+    pulvinar = np.zeros(n2, dtype=bool)
+    pulvinar[2:10] = True
+    for share in (0.3, 0.5, 0.8):
+        own, gated = np.empty(nit), np.empty(n2, dtype=bool)
+        found = _type_gate(T2, ages2, npp, it_top_down, ages_it, pulvinar, share, own, gated)
+        weight = np.where(ages_it > 1, it_top_down, 0.0)
+        total, mine = T2[:, npp:].sum(axis=1), T2[:, npp:] @ weight
+        expected = pulvinar & ((ages2 <= 1) | (total == 0) | (mine >= share * total))
+        np.testing.assert_array_equal(gated, expected)
+        assert found == expected.any() and gated[5] and gated[7]
+    none = np.zeros(n2, dtype=bool)
+    assert not _type_gate(T2, ages2, npp, it_top_down, ages_it, none, 0.5, own, gated) and not gated.any()
+
+
+@pytest.mark.skipif(not FASHION_MNIST_DIR.is_dir(), reason="Debian package dataset-fashion-mnist is not installed")
+def test_the_type_gate_keeps_alike_objects_apart_in_v2(garments):
+    """With the gate, a V2 neuron that wins test images wins them for one garment, and IT names the garments better."""
+    X, P, T = where_what_stimuli(garments, natural_images("train"), rng=0)
+    test = where_what_stimuli(garments, natural_images("test"), rng=99)
+    recognition, shared = {}, {}
+    for gate in (0.0, 0.5):
+        net = WhereWhatNetwork(type_gate=gate, random_state=0)
+        for _ in range(3):
+            net.partial_fit(X, P, T)
+        recognition[gate] = net.evaluate(*test)["free"]["recognition"]
+        winners = net.predict(test[0]).v2_winners
+        pairs = np.unique(np.column_stack([winners, test[2]]), axis=0)
+        types_won = np.bincount(pairs[:, 0], minlength=net.v2_.n_neurons)
+        shared[gate] = np.mean(types_won[winners] > 1)  # test images won by a neuron that wins two garments or more
+    # Measured: 6.1 % against 0.7 % of the test images; 96.65 % against 99.6 % recognition.
+    assert shared[0.5] < shared[0.0] / 3
+    assert recognition[0.5] > recognition[0.0] + 0.02
+
+
+def test_pp_feedback_gain_scales_pp_in_v2s_top_down_input(paper):
+    """pp_feedback_gain: at 0, PM imposed cannot reach V2 (position given = free viewing); a network keeps its gain."""
+    X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=400, rng=3)
+    params = dict(neighbourhood_samples=200, random_state=0)
+    deaf = WhereWhatNetwork(pp_feedback_gain=0.0, **params).partial_fit(X, P, T)
+    assert not deaf.v2_.top_down_[deaf.v2_.ages_ > 1, : deaf.pp_.n_neurons].any()  # V2 never heard PP
+    free, given = deaf.predict(X), deaf.predict(X, positions=P[::-1].copy())
+    np.testing.assert_array_equal(free.v2_winners, given.v2_winners)
+    np.testing.assert_array_equal(free.types, given.types)
+    net = WhereWhatNetwork(pp_feedback_gain=1.0, **params).partial_fit(X, P, T)
+    wrong = net.predict(X, positions=P[::-1].copy())
+    assert np.mean(wrong.v2_winners != net.predict(X).v2_winners) > 0.01  # at full gain a wrong position moves V2 (2.75 %)
+    net.set_params(pp_feedback_gain=0.3)  # a network keeps the gain it was trained with
+    np.testing.assert_array_equal(net.predict(X, positions=P[::-1].copy()).v2_winners, wrong.v2_winners)
+    del net.pp_feedback_gain_  # saved before the gain existed: full gain
+    np.testing.assert_array_equal(net.predict(X, positions=P[::-1].copy()).v2_winners, wrong.v2_winners)
+    for name, bad in (("pp_feedback_gain", 1.5), ("type_gate", -0.1), ("type_gate", "0.5")):
+        fresh = WhereWhatNetwork(**{name: bad})
+        with pytest.raises(ValueError, match=name):
+            fresh.partial_fit(X[:1], P[:1], T[:1])
+        assert not hasattr(fresh, "v2_")
+
+
+def test_a_network_saved_before_the_gate_and_the_gain_loads_as_it_was(paper, tmp_path):
+    """A file without type_gate and pp_feedback_gain loads with the values it was trained with (off, full gain)."""
+    import safetensors.numpy
+    from safetensors import safe_open
+
+    X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=200, rng=4)
+    old = WhereWhatNetwork(type_gate=0.0, pp_feedback_gain=1.0, neighbourhood_samples=100, random_state=0).partial_fit(X, P, T)
+    del old.pp_feedback_gain_
+    io.save(old, tmp_path / "new.safetensors")
+    with safe_open(tmp_path / "new.safetensors", "np") as f:
+        metadata, tensors = f.metadata(), {name: f.get_tensor(name) for name in f.keys()}
+    params = json.loads(metadata["params"])
+    del params["type_gate"], params["pp_feedback_gain"]
+    metadata["params"] = json.dumps(params)
+    metadata["checksum"] = io._checksum(metadata, tensors)
+    safetensors.numpy.save_file(tensors, tmp_path / "old.safetensors", metadata)
+    loaded = io.load(tmp_path / "old.safetensors")
+    assert (loaded.type_gate, loaded.pp_feedback_gain) == (0.0, 1.0)
+    for kwargs in ({}, {"positions": P}):
+        np.testing.assert_array_equal(loaded.predict(X, **kwargs).types, old.predict(X, **kwargs).types)
+
+
 def test_learns_where_and_what_on_held_out_backgrounds(trained):
     net, test = trained
     scores = net.evaluate(*test)
@@ -330,7 +431,7 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     literal = LITERAL_VARIANTS["all literal"]
     assert set(literal) == {
         "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition",
-        "recruit_below", "premotor_recruit_below", "surround_sigma",
+        "recruit_below", "premotor_recruit_below", "surround_sigma", "type_gate", "pp_feedback_gain",
     }
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)
     WhereWhatNetwork(**literal).partial_fit(X, P, T).predict(X)
@@ -375,13 +476,9 @@ def test_report_sets_the_cnn_peer_beside_the_network():
 
 
 @pytest.mark.skipif(not FASHION_MNIST_DIR.is_dir(), reason="Debian package dataset-fashion-mnist is not installed")
-def test_learns_a_second_object_set():
+def test_learns_a_second_object_set(garments):
     """Any five 21x21 objects: the first test item of Fashion-MNIST classes 0-4, two epochs, held-out backgrounds."""
-    from skimage.transform import resize
-
-    images, labels = fashion_mnist(split="test")
-    items = np.array([images[np.flatnonzero(labels == c)[0]] for c in range(5)], dtype=np.float64) / 255.0
-    objects = resize(items, (5, 21, 21), anti_aliasing=True)
+    objects = garments
     net = WhereWhatNetwork(n_types=5, random_state=0)
     for epoch in range(2):
         net.partial_fit(*where_what_stimuli(objects, natural_images("train"), rng=epoch))

@@ -126,6 +126,10 @@ _RECRUIT_BELOW = typer.Option(None, min=0.0, max=1.0, help="The network's recrui
 _PREMOTOR_RECRUIT_BELOW = typer.Option(
     None, min=0.0, max=1.0, help="The network's premotor_recruit_below (default: the network's default).",
 )
+_TYPE_GATE = typer.Option(None, min=0.0, max=1.0, help="The network's type_gate (0: off; default: the network's default).")
+_PP_FEEDBACK_GAIN = typer.Option(
+    None, min=0.0, max=1.0, help="The network's pp_feedback_gain (1: Eq. 5.3 as written; default: the network's default).",
+)
 
 
 @app.command()
@@ -139,19 +143,24 @@ def wwn(
     surround_sigma: float = _SURROUND_SIGMA,
     recruit_below: float = _RECRUIT_BELOW,
     premotor_recruit_below: float = _PREMOTOR_RECRUIT_BELOW,
+    type_gate: float = _TYPE_GATE,
+    pp_feedback_gain: float = _PP_FEEDBACK_GAIN,
     seed: int = typer.Option(0, help="Random seed."),
 ) -> None:
     """Where-What Network: attention and recognition in natural backgrounds (§5.8)."""
     from cortexdev.experiments.wwn import Config
 
-    network = _network_params(surround_sigma, recruit_below, premotor_recruit_below)
+    network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, network=network)
     _run_wwn(config, out, "Where-What Network", variants)
 
 
-def _network_params(surround_sigma, recruit_below, premotor_recruit_below) -> dict:
+def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain) -> dict:
     """The WhereWhatNetwork parameters given on the command line (None: the network's default)."""
-    given = {"surround_sigma": surround_sigma, "recruit_below": recruit_below, "premotor_recruit_below": premotor_recruit_below}
+    given = {
+        "surround_sigma": surround_sigma, "recruit_below": recruit_below, "premotor_recruit_below": premotor_recruit_below,
+        "type_gate": type_gate, "pp_feedback_gain": pp_feedback_gain,
+    }
     return {name: value for name, value in given.items() if value is not None}
 
 
@@ -161,6 +170,8 @@ def wwn_validate(
     surround_sigma: float = _SURROUND_SIGMA,
     recruit_below: float = _RECRUIT_BELOW,
     premotor_recruit_below: float = _PREMOTOR_RECRUIT_BELOW,
+    type_gate: float = _TYPE_GATE,
+    pp_feedback_gain: float = _PP_FEEDBACK_GAIN,
     objects: str = typer.Option("paper", help="'paper' or a folder of object images (as for `cortexdev wwn`)."),
     seed: int = typer.Option(1, help="Random seed (stimuli and network)."),
     photographs: str = typer.Option(None, help="Comma-separated training photographs to leave out in turn (default: all seven)."),
@@ -169,7 +180,7 @@ def wwn_validate(
     """Where-What model selection on the training photographs: leave one out at a time, never touch the test ones."""
     from cortexdev.experiments.wwn import Config, validate
 
-    network = _network_params(surround_sigma, recruit_below, premotor_recruit_below)
+    network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain)
     with _progress() as progress:
         progress.add_task("leave-one-photograph-out folds", total=None)
         chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]

@@ -25,8 +25,9 @@ __all__ = [
     "Config", "Result", "run", "run_variants", "validate", "write", "load_objects", "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
-# The choices a literal reading of §5.3-5.7 leaves open, and the three additions
-# (recruitment in V2 and in PP/IT, the centre-surround stage), each flipped
+# The choices a literal reading of §5.3-5.7 leaves open, and the five additions
+# (recruitment in V2 and in PP/IT, the centre-surround stage, the type gate,
+# PP's feedback gain), each flipped
 # alone, and all flipped together (the literal network).
 LITERAL_VARIANTS = {
     "neighbourhood in PP/IT too": {"neighbourhood_layers": "all"},
@@ -38,6 +39,8 @@ LITERAL_VARIANTS = {
     "no recruitment of idle neurons": {"recruit_below": 0.0},
     "no recruitment in PP/IT": {"premotor_recruit_below": 0.0},
     "no centre-surround (LGN) stage": {"surround_sigma": 0.0},
+    "no type gate in V2": {"type_gate": 0.0},
+    "PP feedback at full gain (Eq. 5.3)": {"pp_feedback_gain": 1.0},
 }
 LITERAL_VARIANTS["all literal"] = {k: v for d in LITERAL_VARIANTS.values() for k, v in d.items()}
 

@@ -178,6 +178,40 @@ def _recruit_unfired(winner, top_down, response, ages, below):
 
 
 @njit(cache=True)
+def _type_gate(T2, ages2, npp, it_top_down, ages_it, pulvinar, share, own, gated):
+    """Mark the pulvinar window's V2 neurons that may win a stimulus of the imposed type; False if none may.
+
+    IT neuron j stands for the imposed type to the degree ``own[j]`` of its
+    top-down pre-response to the imposed TM (``it_top_down``; 0 while it has
+    never fired). A V2 neuron's synapses from IT (its top-down weights past
+    the ``npp`` PP ones) name the types it has served; it may win if at
+    least ``share`` of their weight comes from IT neurons of the imposed
+    type, weighted by ``own``, or if it has none (never fired, or only in a
+    first iteration, before IT responded).
+    """
+    for j in range(own.shape[0]):
+        own[j] = it_top_down[j] if ages_it[j] > 1 else 0.0
+    found = False
+    for i in range(T2.shape[0]):
+        gated[i] = False
+        if not pulvinar[i]:
+            continue
+        if ages2[i] <= 1:
+            gated[i] = True
+        else:
+            total = 0.0
+            mine = 0.0
+            for j in range(own.shape[0]):
+                v = T2[i, npp + j]
+                if v != 0.0:
+                    total += v
+                    mine += v * own[j]
+            gated[i] = total == 0.0 or mine >= share * total
+        found = found or gated[i]
+    return found
+
+
+@njit(cache=True)
 def _fire(winner, response, offsets, grid, firing, y):
     """The winner and its grid neighbours with a positive response fire with that response."""
     firing[:] = False
@@ -213,6 +247,7 @@ def train_kernel(
     offsets, single, schedule,
     W2, T2, a2, grid2, Wp, Tp, ap, gridp, Wi, Ti, ai, gridi, Wm, Tm, am, Wt, Tt, at,
     crs2, crsp, crsi, class_p, class_i, recruit_below, idle_samples, last2, premotor_recruit_below,
+    type_gate, pp_gain,
 ):
     """Present each (image, position, type) for ``n_iterations`` network iterations, learning (§5.7).
 
@@ -228,6 +263,10 @@ def train_kernel(
     ``recruit_below = 0`` never recruits. In PP and IT, a winner whose
     top-down match to the imposed motor is below ``premotor_recruit_below``
     gives way to an unfired neuron while one is left.
+
+    With ``type_gate > 0`` the winner under the pulvinar is the best of the
+    window's neurons of the imposed type (:func:`_type_gate`), and V2's
+    top-down input is ``[pp_gain * PP response, IT response]``.
     """
     n2, npp, nit, nm, nt = W2.shape[0], Wp.shape[0], Wi.shape[0], Wm.shape[0], Wt.shape[0]
     depth = grid2[2]
@@ -261,6 +300,8 @@ def train_kernel(
     allp = np.ones(npp, dtype=np.bool_)
     alli = np.ones(nit, dtype=np.bool_)
     empty_z = np.zeros(0)
+    gated = np.zeros(n2, dtype=np.bool_)
+    own = np.zeros(nit)
     for s in range(images.shape[0]):
         image = images[s]
         pr, pc, cls = positions[s, 0], positions[s, 1], types[s]
@@ -278,6 +319,8 @@ def train_kernel(
         z2[:] = 0.0
         flat = stimuli[s].ravel()
         for _ in range(n_iterations):
+            # IT's top-down pre-response to the imposed TM: which IT neurons stand for this type.
+            _one_hot_cosine(Ti, nitd, cls, ti)
             # V2: L4 bottom-up, L2/3 top-down from the previous PP/IT responses, and the pulvinar (Eq. 5.1-5.5).
             _sparse_cosine(T2, n23, z2, b23)
             _compete_area(b4, b23, alpha_v2, separate, all2, mixed)
@@ -287,6 +330,8 @@ def train_kernel(
                 for i in range(n2):
                     out2[i] = alpha_v2 * b4[i] + (1.0 - alpha_v2) * b23[i]
                 winner = first_max(out2, pulvinar)
+                if type_gate > 0.0 and _type_gate(T2, a2, npp, ti, ai, pulvinar, type_gate, own, gated):
+                    winner = first_max(out2, gated)
             else:
                 winner = first_max(post, all2)
             now = first_sample + s
@@ -323,7 +368,6 @@ def train_kernel(
             wp = _recruit_unfired(_compete_area(bp, tp, alpha_pp, separate, allp, postp), tp, postp, ap, premotor_recruit_below)
             _fire(wp, postp, offsets if hood and hood_all_layers else single, gridp, fp, yp)
             _sparse_cosine(Wi, nib, y2, bi)
-            _one_hot_cosine(Ti, nitd, cls, ti)
             wi = _recruit_unfired(_compete_area(bi, ti, alpha_it, separate, alli, posti), ti, posti, ai, premotor_recruit_below)
             _fire(wi, posti, offsets if hood and hood_all_layers else single, gridi, fi, yi)
             _learn_row(y2.reshape(1, -1), shared_p, pm_in, True, Wp, Tp, ap, yp, fp, schedule)
@@ -349,13 +393,13 @@ def train_kernel(
             yt[cls], ft[cls] = 1.0, True
             _learn_row(yp.reshape(1, -1), shared_m, empty_z, False, Wm, Tm, am, ym, fm, schedule)
             _learn_row(yi.reshape(1, -1), shared_t, empty_z, False, Wt, Tt, at, yt, ft, schedule)
-            z2[:npp] = yp
+            z2[:npp] = pp_gain * yp
             z2[npp:] = yi
 
 
 @njit(cache=True)
 def predict_kernel(
-    bottom_up, given_positions, given_types, separate, alpha_v2, alpha_pp, alpha_it, n_iterations,
+    bottom_up, given_positions, given_types, separate, alpha_v2, alpha_pp, alpha_it, n_iterations, pp_gain,
     W2, T2, cand2, Wp, Tp, candp, Wi, Ti, candi, Wm, candm, Wt, candt, out_positions, out_types, out_v2,
 ):
     """Test-time iterations (no pulvinar, no learning) from the V2-L4 pre-responses ``bottom_up``.
@@ -401,7 +445,7 @@ def predict_kernel(
             wi = _compete_area(bi, ti, alpha_it, separate, candi, posti)
             yi[:] = 0.0
             yi[wi] = posti[wi]
-            z2[:npp] = yp
+            z2[:npp] = pp_gain * yp
             z2[npp:] = yi
         _sparse_cosine(Wm, nm, yp, pm)
         _sparse_cosine(Wt, nt, yi, tm)

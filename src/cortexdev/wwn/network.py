@@ -21,6 +21,10 @@ RECRUIT_DEFAULT = 0.6
 """Default ``recruit_below``, chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
 PREMOTOR_RECRUIT_DEFAULT = 0.5
 """Default ``premotor_recruit_below``; 0.3 and 0.5 gave identical networks in the leave-one-out validation."""
+TYPE_GATE_DEFAULT = 0.5
+"""Default ``type_gate``, chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
+PP_FEEDBACK_DEFAULT = 0.5
+"""Default ``pp_feedback_gain``, chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
 SURROUND_DEFAULT = 5.0
 """Default ``surround_sigma`` (px), chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
 _PULVINAR_WINNERS = {"window": kernels.WINDOW_WINNER, "global": kernels.GLOBAL_WINNER}
@@ -155,6 +159,42 @@ class WhereWhatNetwork(BaseEstimator):
         (with ``recruit_below=0.6``) it lowered the position error on all
         seven folds, 0.65 to 0.60 px on average, with recognition 99.51 %
         against 99.56 % without it.
+    type_gate : float in [0, 1]
+        Type-pure V2 neurons, an addition to the dissertation (0 turns it
+        off): while training, under the pulvinar, the V2 winner is the best
+        of the window's neurons of the imposed type, those whose synapses from
+        IT (the IT part of their top-down weights) draw at least this share
+        of their weight from IT neurons that stand for the imposed type (as
+        IT's top-down pre-response to the imposed TM says); neurons with no
+        synapses from IT qualify, and with no qualifying neuron in the
+        window, the window's plain winner wins. Without it, objects that look
+        alike share V2 neurons: a neuron that fits one garment at a
+        neighbouring position wins another garment's pair and learns it, and
+        IT can then name only one of the two. On five Fashion-MNIST garments
+        (one left-out training photograph, 10 epochs) 53 % of the V2 neurons
+        drew over a tenth of their IT weight from a second type. Leaving out
+        each training photograph in turn (7 folds, 10 epochs), free viewing
+        recognised 96.46 % of the garments without the gate and 99.76 % with
+        it at 0.5 (99.94 % with ``pp_feedback_gain=0.5``); the paper task
+        99.51 % and 99.63 %. Stricter, 0.7, placed type-pure neurons off the
+        exact positions: 0.73 px against 0.61 px (two folds). It applies
+        with ``pulvinar_winner="window"``.
+    pp_feedback_gain : float in [0, 1]
+        The gain of PP's response in V2's top-down (L2/3) input, against 1
+        for IT's, an addition to the dissertation (1 is Eq. 5.3 as written).
+        Whenever PM is imposed (in training, and in position-based attention)
+        PP's response is about 0.25 b + 0.75 (alpha = 0.25), while IT's in
+        free viewing is about 0.25 b: at full gain V2's top-down input says
+        "this position" far louder than "this type", and favours the
+        neurons that served exactly that position over those of the right
+        type beside it. On the garments (7 folds, 10 epochs, with the type
+        gate) position given then recognised 99.15 % against 99.76 % free;
+        the default 0.5 gave 99.71 % against 99.94 %, the best free viewing
+        over both object sets of the gains (1, 0.7, 0.5, 0.3, 0.15) at which
+        position given recognises the paper task at least as well as free
+        viewing (99.69 % against 99.66 %). A network keeps the gain it was
+        first trained with (``pp_feedback_gain_``), because V2's top-down
+        weights learn the scaled responses.
     surround_sigma : float
         A centre-surround stage in front of V2, standing for the LGN that
         the dissertation omits, an addition to it (0 turns it off): V2 sees
@@ -216,6 +256,8 @@ class WhereWhatNetwork(BaseEstimator):
         recruit_below=RECRUIT_DEFAULT,
         idle_samples=None,
         premotor_recruit_below=PREMOTOR_RECRUIT_DEFAULT,
+        type_gate=TYPE_GATE_DEFAULT,
+        pp_feedback_gain=PP_FEEDBACK_DEFAULT,
         surround_sigma=SURROUND_DEFAULT,
         schedule=None,
         random_state=None,
@@ -243,11 +285,16 @@ class WhereWhatNetwork(BaseEstimator):
         self.recruit_below = recruit_below
         self.idle_samples = idle_samples
         self.premotor_recruit_below = premotor_recruit_below
+        self.type_gate = type_gate
+        self.pp_feedback_gain = pp_feedback_gain
         self.surround_sigma = surround_sigma
         self.schedule = schedule
         self.random_state = random_state
 
     # ------------------------------------------------------------------ sizes
+    _params_before_saved = {"type_gate": 0.0, "pp_feedback_gain": 1.0}
+    """The values of parameters added later, for files saved before them (see :func:`cortexdev.io.load`)."""
+
     @property
     def n_positions(self) -> int:
         """Positions per axis."""
@@ -262,7 +309,10 @@ class WhereWhatNetwork(BaseEstimator):
         for name, low in (("n_types", 1), ("object_size", 1), ("v2_depth", 1), ("n_iterations", 1)):
             integer(name, low)
         integer("input_size", self.object_size)
-        for name in ("alpha_v2", "gamma_v2", "alpha_pp", "alpha_it", "recruit_below", "premotor_recruit_below"):
+        for name in (
+            "alpha_v2", "gamma_v2", "alpha_pp", "alpha_it", "recruit_below", "premotor_recruit_below", "type_gate",
+            "pp_feedback_gain",
+        ):
             value = getattr(self, name)
             if not isinstance(value, numbers.Real) or not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
@@ -315,6 +365,7 @@ class WhereWhatNetwork(BaseEstimator):
         self.it_class_counts_ = np.zeros((n_it, self.n_types), dtype=np.int64)
         self.n_samples_seen_ = 0
         self.surround_sigma_ = float(self.surround_sigma)
+        self.pp_feedback_gain_ = float(self.pp_feedback_gain)
         self.v2_last_fired_ = np.full(self.v2_.n_neurons, -1, dtype=np.int64)
 
     # -------------------------------------------------------------- checking
@@ -340,6 +391,10 @@ class WhereWhatNetwork(BaseEstimator):
         if sigma == 0.0:
             return images
         return images - gaussian(images, sigma=(0.0, sigma, sigma), mode="reflect", preserve_range=True)
+
+    def _pp_gain(self) -> float:
+        """The gain of PP's response in V2's top-down input that the network was trained with (``pp_feedback_gain_``)."""
+        return float(getattr(self, "pp_feedback_gain_", 1.0))  # saved before the gain existed: PP at full gain
 
     def _check_positions(self, positions, n: int) -> np.ndarray:
         positions = np.asarray(positions)
@@ -401,7 +456,7 @@ class WhereWhatNetwork(BaseEstimator):
             tm.bottom_up_, np.zeros((tm.n_neurons, 0)), tm.ages_,
             self.v2_crs_, self.pp_crs_, self.it_crs_, self.pp_class_counts_, self.it_class_counts_,
             float(self.recruit_below), hood_samples if self.idle_samples is None else int(self.idle_samples),
-            self.v2_last_fired_, float(self.premotor_recruit_below),
+            self.v2_last_fired_, float(self.premotor_recruit_below), float(self.type_gate), self._pp_gain(),
         )
         self.n_samples_seen_ += len(images)
         return self
@@ -496,7 +551,7 @@ class WhereWhatNetwork(BaseEstimator):
         v2, pp, it, pm, tm = self.v2_, self.pp_, self.it_, self.pm_, self.tm_
         kernels.predict_kernel(
             self.v2_bottom_up(images), given_p, given_t, self.competition == "separate",
-            float(self.alpha_v2), float(self.alpha_pp), float(self.alpha_it), int(self.n_iterations),
+            float(self.alpha_v2), float(self.alpha_pp), float(self.alpha_it), int(self.n_iterations), self._pp_gain(),
             v2.bottom_up_, v2.top_down_, self._candidates(v2),
             pp.bottom_up_, pp.top_down_, self._candidates(pp),
             it.bottom_up_, it.top_down_, self._candidates(it),
