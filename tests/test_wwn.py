@@ -101,6 +101,14 @@ def test_v2_bottom_up_equals_a_naive_per_neuron_cosine(trained):
         win = win - win.mean(axis=1, keepdims=True)
         naive = [W[i] @ win[i // 3] / (np.linalg.norm(W[i]) * np.linalg.norm(win[i // 3])) for i in range(1200)]
         np.testing.assert_allclose(b[s], naive, atol=1e-5)  # the batched products run in float32
+    # Batches are processed in chunks; the chunk size changes the result only by float32 rounding.
+    np.testing.assert_allclose(net.v2_bottom_up(X[:600], chunk=7), net.v2_bottom_up(X[:600]), atol=1e-6)
+    whole = net.predict(X[:600])
+    for start in (0, 256, 512):
+        part = net.predict(X[start : start + 40])
+        np.testing.assert_array_equal(part.v2_winners, whole.v2_winners[start : start + 40])
+    with pytest.raises(ValueError, match="chunk"):
+        net.v2_bottom_up(X[:3], chunk=0)
 
 
 @pytest.mark.parametrize("normalize", [True, False])

@@ -474,7 +474,7 @@ class WhereWhatNetwork(BaseEstimator):
         return self
 
     # ------------------------------------------------------------ prediction
-    def v2_bottom_up(self, images, chunk: int = 512) -> np.ndarray:
+    def v2_bottom_up(self, images, chunk: int = 256) -> np.ndarray:
         """V2-L4 pre-responses (Eq. 5.2) of a batch of raw images, (N, n_v2), as matrix products.
 
         The images pass the centre-surround stage (``surround_sigma_``) first.
@@ -485,12 +485,23 @@ class WhereWhatNetwork(BaseEstimator):
         matrix product ``image_rows @ W_row`` for the whole batch. The products
         run in float32 (twice the speed; cosines within about 1e-6 of the
         float64 ones that training uses), the norms and means in float64.
+        The batch is processed ``chunk`` images at a time, so the temporaries
+        stay small whatever its size (``chunk`` changes the result only by
+        float32 rounding, about 1e-7).
         """
         if not hasattr(self, "v2_"):
             raise ValueError("this WhereWhatNetwork is not trained yet: call partial_fit first")
         images = self._check_images(images)
-        n, side = len(images), self.input_size
-        s, n_pos, depth = self.object_size, self.n_positions, self.v2_depth
+        if not is_int(chunk) or chunk < 1:
+            raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
+        out = np.empty((len(images), self.v2_.n_neurons))
+        for start, block in self._bottom_up_blocks(images, chunk):
+            out[start : start + len(block)] = block
+        return out
+
+    def _bottom_up_blocks(self, images: np.ndarray, chunk: int):
+        """Yield (start, V2-L4 pre-responses of images[start : start + chunk]) for checked images; one buffer, reused."""
+        side, s, n_pos, depth = self.input_size, self.object_size, self.n_positions, self.v2_depth
         W = self.v2_.bottom_up_.reshape(n_pos, n_pos, depth, s, s)
         W_pad = np.zeros((n_pos, s, side, n_pos, depth), dtype=np.float32)
         for c in range(n_pos):
@@ -498,19 +509,23 @@ class WhereWhatNetwork(BaseEstimator):
         W_pad = W_pad.reshape(n_pos, s * side, n_pos * depth)
         w_norm = np.linalg.norm(W, axis=(3, 4)).reshape(n_pos, n_pos * depth)
         w_sum = W.sum(axis=(3, 4)).reshape(n_pos, n_pos * depth)
-        images = self._surround(images)
-        flat = images.reshape(n, side * side).astype(np.float32)
-        # Window means and centred norms, from one integral image per image.
-        mean, x_norm = np.empty((n, n_pos, n_pos)), np.empty((n, n_pos, n_pos))
-        kernels.window_stats(images, s, bool(self.center_windows), mean, x_norm)
-        out = np.empty((n, n_pos, n_pos * depth))
-        for r in range(n_pos):
-            dots = flat[:, r * side : (r + s) * side] @ W_pad[r]  # (n, n_pos * depth)
-            m = np.repeat(mean[:, r], depth, axis=1)
-            denom = np.repeat(x_norm[:, r], depth, axis=1) * w_norm[r]
-            np.divide(dots - m * w_sum[r], denom, out=out[:, r], where=denom > 0)
-            out[:, r][denom <= 0] = 0.0
-        return out.reshape(n, -1)
+        size = min(chunk, len(images))
+        mean, x_norm = np.empty((size, n_pos, n_pos)), np.empty((size, n_pos, n_pos))
+        buffer = np.empty((size, n_pos, n_pos * depth))
+        for start in range(0, len(images), chunk):
+            block = self._surround(images[start : start + chunk])
+            n = len(block)
+            flat = block.reshape(n, side * side).astype(np.float32)
+            # Window means and centred norms, from one integral image per image.
+            kernels.window_stats(block, s, bool(self.center_windows), mean[:n], x_norm[:n])
+            out = buffer[:n]
+            for r in range(n_pos):
+                dots = flat[:, r * side : (r + s) * side] @ W_pad[r]  # (n, n_pos * depth)
+                m = np.repeat(mean[:n, r], depth, axis=1)
+                denom = np.repeat(x_norm[:n, r], depth, axis=1) * w_norm[r]
+                np.divide(dots - m * w_sum[r], denom, out=out[:, r], where=denom > 0)
+                out[:, r][denom <= 0] = 0.0
+            yield start, out.reshape(n, -1)
 
     def _candidates(self, layer: InPlaceLayer) -> np.ndarray:
         fired = layer.ages_ > 1
@@ -549,15 +564,18 @@ class WhereWhatNetwork(BaseEstimator):
         out_t = np.empty(n, dtype=np.int64)
         out_v2 = np.empty(n, dtype=np.int64)
         v2, pp, it, pm, tm = self.v2_, self.pp_, self.it_, self.pm_, self.tm_
-        kernels.predict_kernel(
-            self.v2_bottom_up(images), given_p, given_t, self.competition == "separate",
-            float(self.alpha_v2), float(self.alpha_pp), float(self.alpha_it), int(self.n_iterations), self._pp_gain(),
-            v2.bottom_up_, v2.top_down_, self._candidates(v2),
-            pp.bottom_up_, pp.top_down_, self._candidates(pp),
-            it.bottom_up_, it.top_down_, self._candidates(it),
-            pm.bottom_up_, self._candidates(pm), tm.bottom_up_, self._candidates(tm),
-            out_p, out_t, out_v2,
-        )
+        candidates = [self._candidates(layer) for layer in (v2, pp, it, pm, tm)]
+        for start, block in self._bottom_up_blocks(images, 256):
+            part = slice(start, start + len(block))
+            kernels.predict_kernel(
+                block, given_p[part], given_t[part], self.competition == "separate",
+                float(self.alpha_v2), float(self.alpha_pp), float(self.alpha_it), int(self.n_iterations), self._pp_gain(),
+                v2.bottom_up_, v2.top_down_, candidates[0],
+                pp.bottom_up_, pp.top_down_, candidates[1],
+                it.bottom_up_, it.top_down_, candidates[2],
+                pm.bottom_up_, candidates[3], tm.bottom_up_, candidates[4],
+                out_p[part], out_t[part], out_v2[part],
+            )
         return WhereWhatPrediction(np.column_stack(np.divmod(out_p, self.n_positions)), out_t, out_v2)
 
     def evaluate(self, images, positions, types) -> dict:
