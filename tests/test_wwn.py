@@ -491,6 +491,7 @@ def test_learns_a_second_object_set(garments):
     for epoch in range(2):
         net.partial_fit(*where_what_stimuli(objects, natural_images("train"), rng=epoch))
     scores = net.evaluate(*where_what_stimuli(objects, natural_images("test"), rng=99))
-    # Measured: 93.8 % and 0.88 px (90.5 % and 0.92 px without recruitment); chance is 20 % and about 10 px.
-    assert scores["free"]["recognition"] > 0.8
-    assert scores["free"]["position_error_px"] < 1.5
+    # Measured: 98.7 % and 0.80 px (90.4 % and 0.84 px without the type gate and with PP's feedback at full gain);
+    # chance is 20 % and about 10 px. The 30-epoch targets (>= 99 %, <= 0.7 px) are checked in docs/benchmarks.md.
+    assert scores["free"]["recognition"] > 0.95
+    assert scores["free"]["position_error_px"] < 1.1
