@@ -495,3 +495,34 @@ def test_learns_a_second_object_set(garments):
     # chance is 20 % and about 10 px. The 30-epoch targets (>= 99 %, <= 0.7 px) are checked in docs/benchmarks.md.
     assert scores["free"]["recognition"] > 0.95
     assert scores["free"]["position_error_px"] < 1.1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("objects", ["paper", "garments"])
+def test_thirty_epochs_meet_the_targets_on_held_out_backgrounds(objects, tmp_path):
+    """Issue targets, seed 0: >= 99 % / <= 0.7 px at epoch 30 and >= 95 % / <= 1.1 px by epoch 3, on both object sets;
+    on the paper task, position given recognises at least as well as free viewing and type given finds at least as well.
+
+    The garments are the first test item of Fashion-MNIST classes 0-4, passed as a folder of images.
+    Measured: paper 99.85 % / 0.61 px (epoch 3: 98.7 % / 0.75 px), position given 99.9 %, type given 0.60 px;
+    garments 100 % / 0.59 px (epoch 3: 99.55 % / 0.72 px).
+    """
+    from cortexdev.experiments.wwn import Config, run
+
+    spec = objects
+    if objects == "garments":
+        if not FASHION_MNIST_DIR.is_dir():
+            pytest.skip("Debian package dataset-fashion-mnist is not installed")
+        from skimage.io import imsave
+
+        images, labels = fashion_mnist(split="test")
+        for c in range(5):
+            imsave(tmp_path / f"{c}.png", images[np.flatnonzero(labels == c)[0]], check_contrast=False)
+        spec = str(tmp_path)
+    epochs = run(Config(epochs=30, objects=spec, seed=0)).metrics["epochs"]
+    third, last = epochs[2]["free"], epochs[-1]
+    assert third["recognition"] >= 0.95 and third["position_error_px"] <= 1.1
+    assert last["free"]["recognition"] >= 0.99 and last["free"]["position_error_px"] <= 0.7
+    if objects == "paper":
+        assert last["position_given"]["recognition"] >= last["free"]["recognition"]
+        assert last["type_given"]["position_error_px"] <= last["free"]["position_error_px"]
