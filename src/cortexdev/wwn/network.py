@@ -177,7 +177,7 @@ class WhereWhatNetwork(BaseEstimator):
         recognised 96.46 % of the garments without the gate and 99.76 % with
         it at 0.5 (99.94 % with ``pp_feedback_gain=0.5``); the paper task
         99.51 % and 99.63 %. Stricter, 0.7, placed type-pure neurons off the
-        exact positions: 0.73 px against 0.63 px (two folds). It applies
+        exact positions: 0.73 px against 0.63 px (two folds, a scratch version). It applies
         with ``pulvinar_winner="window"``.
     pp_feedback_gain : float in [0, 1]
         The gain of PP's response in V2's top-down (L2/3) input, against 1
