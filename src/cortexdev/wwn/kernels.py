@@ -265,8 +265,8 @@ def train_kernel(
     gives way to an unfired neuron while one is left.
 
     With ``type_gate > 0`` the winner under the pulvinar is the best of the
-    window's neurons of the imposed type (:func:`_type_gate`), and V2's
-    top-down input is ``[pp_gain * PP response, IT response]``.
+    window's neurons of the imposed type (:func:`_type_gate`). V2's top-down
+    input is ``[pp_gain * PP response, IT response]``.
     """
     n2, npp, nit, nm, nt = W2.shape[0], Wp.shape[0], Wi.shape[0], Wm.shape[0], Wt.shape[0]
     depth = grid2[2]
