@@ -139,22 +139,12 @@ def test_save_load_gives_identical_predictions_and_learning(agent, tracks, tmp_p
     np.testing.assert_array_equal(copy.predict(test["view"], test["path"]), loaded.predict(test["view"], test["path"]))
 
 
-def test_an_agent_saved_before_n_types_and_covert_epochs_loads_as_it_was(tracks, tmp_path):
+def test_an_agent_saved_before_n_types_and_covert_epochs_loads_as_it_was(tracks, save_without_params):
     """A file without the two parameters loads with the five types and single epoch it was built with."""
-    import safetensors.numpy
-
     short = {key: value[:30] for key, value in tracks[0].items() if key != "track_seed"}
     short["boundary_type"] = boundary_types(short["edge_x"], 5)
     old = _fit(short, n_types=5, covert_epochs=1, attend_neighbors=1)
-    io.save(old, tmp_path / "new.safetensors")
-    with safe_open(tmp_path / "new.safetensors", "np") as f:
-        metadata, tensors = f.metadata(), {name: f.get_tensor(name) for name in f.keys()}
-    params = json.loads(metadata["params"])
-    del params["n_types"], params["covert_epochs"]
-    metadata["params"] = json.dumps(params)
-    metadata["checksum"] = io._checksum(metadata, tensors)
-    safetensors.numpy.save_file(tensors, tmp_path / "old.safetensors", metadata)
-    loaded = io.load(tmp_path / "old.safetensors")
+    loaded = io.load(save_without_params(old, ["n_types", "covert_epochs"]))
     assert (loaded.n_types, loaded.covert_epochs) == (5, 1)
     np.testing.assert_array_equal(loaded.predict(short["view"], short["path"]), old.predict(short["view"], short["path"]))
 

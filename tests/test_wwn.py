@@ -283,23 +283,12 @@ def test_pp_feedback_gain_scales_pp_in_v2s_top_down_input(paper):
         assert not hasattr(fresh, "v2_")
 
 
-def test_a_network_saved_before_the_gate_and_the_gain_loads_as_it_was(paper, tmp_path):
+def test_a_network_saved_before_the_gate_and_the_gain_loads_as_it_was(paper, save_without_params):
     """A file without type_gate and pp_feedback_gain loads with the values it was trained with (off, full gain)."""
-    import safetensors.numpy
-    from safetensors import safe_open
-
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=200, rng=4)
     old = WhereWhatNetwork(type_gate=0.0, pp_feedback_gain=1.0, neighbourhood_samples=100, random_state=0).partial_fit(X, P, T)
     del old.pp_feedback_gain_
-    io.save(old, tmp_path / "new.safetensors")
-    with safe_open(tmp_path / "new.safetensors", "np") as f:
-        metadata, tensors = f.metadata(), {name: f.get_tensor(name) for name in f.keys()}
-    params = json.loads(metadata["params"])
-    del params["type_gate"], params["pp_feedback_gain"]
-    metadata["params"] = json.dumps(params)
-    metadata["checksum"] = io._checksum(metadata, tensors)
-    safetensors.numpy.save_file(tensors, tmp_path / "old.safetensors", metadata)
-    loaded = io.load(tmp_path / "old.safetensors")
+    loaded = io.load(save_without_params(old, ["type_gate", "pp_feedback_gain"]))
     assert (loaded.type_gate, loaded.pp_feedback_gain) == (0.0, 1.0)
     for kwargs in ({}, {"positions": P}):
         np.testing.assert_array_equal(loaded.predict(X, **kwargs).types, old.predict(X, **kwargs).types)
