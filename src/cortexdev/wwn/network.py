@@ -27,6 +27,8 @@ PP_FEEDBACK_DEFAULT = 0.5
 """Default ``pp_feedback_gain``, chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
 SURROUND_DEFAULT = 5.0
 """Default ``surround_sigma`` (px), chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
+_CHUNK = 256
+"""Images per block of the batched V2 bottom-up products (keeps the temporaries small)."""
 _PULVINAR_WINNERS = {"window": kernels.WINDOW_WINNER, "global": kernels.GLOBAL_WINNER}
 _HOOD_LAYERS = ("v2", "all")
 _COMPETITIONS = ("mixed", "separate")
@@ -474,7 +476,7 @@ class WhereWhatNetwork(BaseEstimator):
         return self
 
     # ------------------------------------------------------------ prediction
-    def v2_bottom_up(self, images, chunk: int = 256) -> np.ndarray:
+    def v2_bottom_up(self, images, chunk: int = _CHUNK) -> np.ndarray:
         """V2-L4 pre-responses (Eq. 5.2) of a batch of raw images, (N, n_v2), as matrix products.
 
         The images pass the centre-surround stage (``surround_sigma_``) first.
@@ -565,7 +567,7 @@ class WhereWhatNetwork(BaseEstimator):
         out_v2 = np.empty(n, dtype=np.int64)
         v2, pp, it, pm, tm = self.v2_, self.pp_, self.it_, self.pm_, self.tm_
         candidates = [self._candidates(layer) for layer in (v2, pp, it, pm, tm)]
-        for start, block in self._bottom_up_blocks(images, 256):
+        for start, block in self._bottom_up_blocks(images, _CHUNK):
             part = slice(start, start + len(block))
             kernels.predict_kernel(
                 block, given_p[part], given_t[part], self.competition == "separate",
