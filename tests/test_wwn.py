@@ -216,7 +216,7 @@ def test_the_centre_surround_stage_is_a_preprocessing_of_the_images(paper):
 
 def test_the_type_gate_marks_the_window_neurons_of_the_imposed_type():
     """type_gate's kernel against a written-out share: IT weight from neurons of the imposed type over all IT weight."""
-    from cortexdev.wwn.kernels import _type_gate
+    from cortexdev.wwn.kernels import type_gate_candidates as _type_gate
 
     rng = np.random.default_rng(0)
     n2, npp, nit = 12, 3, 4

@@ -42,20 +42,16 @@ averages of the same co-occurrence of layer-2 firing and motor, as
 
 from __future__ import annotations
 
-import contextlib
-import numbers
-
 import numpy as np
 from numba import njit
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, column_or_1d, validate_data
 
-from cortexdev._checks import is_int
+from cortexdev._checks import check_schedule, check_unit_interval, is_int, unchanged_on_error
 from cortexdev.io import register
-from cortexdev.layers import InPlaceLayer, _compete_row, _learn_row, neighbourhood_offsets
+from cortexdev.layers import InPlaceLayer, kernels, neighbourhood_offsets
 from cortexdev.pathway.sparse import SparseCoder
-from cortexdev.plasticity import AmnesicSchedule
 
 __all__ = ["SensorimotorPathway"]
 
@@ -152,15 +148,13 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             raise ValueError(f"grid must be two positive integers (rows, cols), got {self.grid!r}")
         if not is_int(self.k) or not 1 <= self.k <= grid[0] * grid[1]:
             raise ValueError(f"k must be an integer in [1, {grid[0] * grid[1]}], got {self.k!r}")
-        if isinstance(self.alpha, bool) or not isinstance(self.alpha, numbers.Real) or not 0.0 <= self.alpha <= 1.0:
-            raise ValueError(f"alpha must be a number in [0, 1], got {self.alpha!r}")
+        check_unit_interval("alpha", self.alpha)
         for name in ("sparse_coding", "top_down", "tied_weights"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise TypeError(f"{name} must be a bool, got {type(getattr(self, name)).__name__}")
         if self.coder is not None and not isinstance(self.coder, SparseCoder):
             raise TypeError(f"coder must be a SparseCoder or None, got {type(self.coder).__name__}")
-        if self.schedule is not None and not isinstance(self.schedule, AmnesicSchedule):
-            raise TypeError(f"schedule must be an AmnesicSchedule or None, got {type(self.schedule).__name__}")
+        check_schedule(self.schedule)
         neighbourhood_offsets(self.neighbourhood)
 
     @property
@@ -183,21 +177,10 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             )
         return S
 
-    @contextlib.contextmanager
-    def _unchanged_on_error(self):
-        """Restore the attributes if the body raises, so bad input leaves the model as it was."""
-        saved = dict(vars(self))
-        try:
-            yield
-        except BaseException:
-            vars(self).clear()
-            vars(self).update(saved)
-            raise
-
     # ----------------------------------------------------------- learning
     def fit(self, X, y):
         """Reset, then learn the samples in order (one :meth:`partial_fit`)."""
-        with self._unchanged_on_error():
+        with unchanged_on_error(self):
             for name in _LEARNED:
                 if hasattr(self, name):
                     delattr(self, name)
@@ -208,7 +191,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
 
         Labels never seen before, in ``y`` or ``classes``, get new motor neurons.
         """
-        with self._unchanged_on_error():
+        with unchanged_on_error(self):
             self._check_params()
             fresh = not hasattr(self, "classes_")
             X, y = validate_data(self, X, y, reset=fresh, dtype=np.float64)
@@ -291,10 +274,9 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             if n_init:
                 L3.learn(responses[:n_init], response=motor[:n_init], firing=motor[:n_init].astype(bool))
             if n_init < len(S):
-                _tied_kernel(
-                    np.ascontiguousarray(S[n_init:]), np.ascontiguousarray(Z[n_init:]), L2.bottom_up_, L2.ages_,
-                    L3.bottom_up_, L3.ages_, float(self.alpha), int(self.k), neighbourhood_offsets(self.neighbourhood),
-                    np.asarray(L2.grid_shape, dtype=np.int64), L2._schedule_array(), responses[n_init:],
+                _tied_update(
+                    L2.area(), L3.area(), np.ascontiguousarray(S[n_init:]), np.ascontiguousarray(Z[n_init:]),
+                    int(self.k), neighbourhood_offsets(self.neighbourhood), responses[n_init:],
                 )
             if self.n_initialised_ >= n_neurons:  # while layer 2 is being set, its top-down rows are the samples' motors
                 L2.top_down_ = np.ascontiguousarray(L3.bottom_up_.T)
@@ -351,51 +333,43 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
 
 
 @njit(cache=True)
-def _tied_kernel(S, Z, W2, ages2, W3, ages3, alpha, k, offsets, grid, schedule, Y):
-    """Alg. 1 with tied weights, one sample at a time: layer 2's top-down weights are ``W3.T``.
+def _tied_update(layer2, motor, S, Z, k, offsets, Y):
+    """Alg. 1 with tied weights, one sample at a time: layer 2's top-down weights are the motor's bottom-up, transposed.
 
     Per sample: layer 2's pre-response (Eq. 4.10) with the top-down cosine
     ``cos(W3[:, i], z)``, top-k plus neighbours, Eq. 4.11 for layer 2's
     bottom-up weights, then the imposed motor neurons learn layer 2's
-    response (Eq. 4.11 again), which moves the tied weights.
+    response (Eq. 4.11 again), which moves the tied weights. Y must be zero on entry.
     """
-    n, n_motor = W2.shape[0], W3.shape[0]
+    n, n_motor = layer2.bottom_up.shape[0], motor.bottom_up.shape[0]
+    W3 = motor.bottom_up
     rows = np.zeros(n, dtype=np.int64)
+    motor_rows = np.zeros(n_motor, dtype=np.int64)
     candidates = np.ones(n, dtype=np.bool_)
     firing = np.zeros(n, dtype=np.bool_)
     motor_firing = np.zeros(n_motor, dtype=np.bool_)
-    pre = np.empty(n)
-    w_norm = np.empty(n)
-    col_norm = np.empty(n)
-    no_top = np.zeros((n, 0))
-    no_motor_top = np.zeros((n_motor, 0))
+    pre, dots, top, tied_norms = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    x_norm = np.empty(1)
     empty = np.zeros(0)
-    for i in range(n):
-        w_norm[i] = np.sqrt(np.dot(W2[i], W2[i]))
     for t in range(S.shape[0]):
         x, z = S[t], Z[t]
-        x_norm = np.sqrt(np.dot(x, x))
+        x_norm[0] = np.sqrt(np.dot(x, x))
         z_norm = np.sqrt(np.dot(z, z))
-        dots = W2 @ x
-        top = z @ W3
+        dots[:] = layer2.bottom_up @ x
+        top[:] = z @ W3
         for i in range(n):
             col = 0.0
             for j in range(n_motor):
                 col += W3[j, i] * W3[j, i]
-            col_norm[i] = np.sqrt(col)
-            pre[i] = 0.0 if w_norm[i] == 0.0 or x_norm == 0.0 else (1.0 - alpha) * dots[i] / (w_norm[i] * x_norm)
-            if col_norm[i] > 0.0 and z_norm > 0.0:
-                pre[i] += alpha * top[i] / (col_norm[i] * z_norm)
+            tied_norms[i] = np.sqrt(col)
+        kernels.pre_response(dots, layer2.bottom_norms, x_norm, rows, top, tied_norms, z_norm, layer2.alpha, pre)
+        kernels.nonlinearity(pre, layer2.g_slope, layer2.g_centre)
         firing[:] = False
-        _compete_row(pre, k, offsets, grid, candidates, firing)
+        kernels.compete_row(pre, k, offsets, layer2.grid, candidates, firing)
         for i in range(n):
             if firing[i]:
                 Y[t, i] = pre[i]
-        _learn_row(x.reshape(1, -1), rows, empty, False, W2, no_top, ages2, Y[t], firing, schedule)
-        for i in range(n):
-            if firing[i]:
-                w_norm[i] = np.sqrt(np.dot(W2[i], W2[i]))
+        kernels.hebbian_update(layer2, x.reshape(1, -1), rows, empty, False, Y[t], firing)
         for j in range(n_motor):
             motor_firing[j] = z[j] != 0.0
-        _learn_row(Y[t].reshape(1, -1), np.zeros(n_motor, dtype=np.int64), empty, False, W3, no_motor_top, ages3, z,
-                   motor_firing, schedule)
+        kernels.hebbian_update(motor, Y[t].reshape(1, -1), motor_rows, empty, False, z, motor_firing)

@@ -9,10 +9,10 @@ import numpy as np
 from skimage.filters import gaussian
 from sklearn.base import BaseEstimator
 
-from cortexdev._checks import is_int
+from cortexdev._checks import check_schedule, check_unit_interval, is_int
 from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer, neighbourhood_offsets
-from cortexdev.plasticity import AmnesicSchedule
+from cortexdev.layers import kernels as layer_kernels
 from cortexdev.wwn import kernels
 
 __all__ = ["WhereWhatNetwork", "WhereWhatPrediction"]
@@ -59,8 +59,14 @@ class WhereWhatNetwork(BaseEstimator):
     training the teacher imposes PM, TM and the pulvinar (Eq. 5.1); at test
     time the motors are computed, and imposing one of them is top-down
     attention: position-based (PM given, what is there?) or object-based (TM
-    given, where is it?). Every area is an :class:`InPlaceLayer`; learning is
-    Eq. 5.7 with each neuron's amnesic rate.
+    given, where is it?). Every area is an :class:`InPlaceLayer` built with
+    the rule the network runs (``v2_``, ``pp_``, ``it_``, ``pm_``, ``tm_``),
+    and learning is Eq. 5.7 with each neuron's amnesic rate.
+
+    Eq. 5.5 weights L4 by its alpha; the layers weight the top-down input by
+    theirs, so area alpha = 1 - ``alpha_*`` (converted once, here). The
+    evidence behind each default is in ``docs/design-notes.md``
+    ("Where-What Network"), one section per parameter.
 
     Parameters
     ----------
@@ -73,150 +79,72 @@ class WhereWhatNetwork(BaseEstimator):
         V2 neurons per position (3).
     pp_grid, it_grid : (rows, cols)
         PP and IT neuron grids (20 x 20).
-    alpha_v2, alpha_pp, alpha_it : float
+    alpha_v2, alpha_pp, alpha_it : float in [0, 1]
         Weight of L4 (bottom-up) against L2/3 (top-down) in Eq. 5.5: 0.75 in
         V2, 0.25 in PP and IT.
-    gamma_v2 : float
+    gamma_v2 : float in [0, 1]
         Weight of the pulvinar in V2's post-response (Eq. 5.5), 0.75.
     n_iterations : int
-        Network iterations per stimulus (3), so that top-down from PP/IT
-        reaches V2.
+        Network iterations per stimulus (3), so that top-down from PP/IT reaches V2.
     neighbourhood : tuple
         Box of neighbours that learn with a winner during the first
         ``neighbourhood_samples`` presentations (3 x 3 x 1, §5.7.1).
     neighbourhood_samples : int or None
         Presentations with neighbourhood updates; None is one epoch of the
-        task, ``n_types`` x positions (2 000).
+        task, ``n_types`` x positions.
     neighbourhood_layers : {"v2", "all"}
-        Where neighbours learn. "v2" (default): V2 only. "all" is the literal
-        reading; in PP/IT a neighbour at age 1 has Phi = 1 and is overwritten
-        with the winner's input, mixing classes.
-    init : {"uniform", "normal", "zeros"}
-        Initial weights (the dissertation: "a gaussian function without any
-        specific feature patterns"); replaced at a neuron's first update.
-        "zeros" does not work here: every pre-response of an unfired neuron
-        is then 0, the lowest index wins every tie, and PP and IT never
-        recruit a second neuron (one epoch of the paper task: 1 PP and 1 IT
-        neuron fired, against 325 and 5 with "uniform"; chance recognition).
+        Where neighbours learn: V2 only (default), or every area (the literal reading).
+    init : {"uniform", "normal", "zeros", "gaussian"}
+        Initial weights, replaced at a neuron's first update. "gaussian" is
+        §5.7.1's pattern-free template for V2's bottom-up weights
+        (:class:`InPlaceLayer`), the other weights uniform. "zeros" leaves
+        every unfired neuron tied at 0, so PP and IT never recruit a second neuron.
+    g_slope, g_centre : float
+        The sigmoid g of Eq. 4.10 on every area's pre-response,
+        ``1 / (1 + exp(-g_slope (u - g_centre)))``; ``g_slope=0`` (default) is the identity.
     exclude_unfired : bool
-        Neurons that never fired in training (age 1) cannot win at test time
-        (default True); False lets their initial weights compete.
+        Neurons that never fired in training (age 1) cannot win at test time (default True).
     center_windows : bool
-        Mean-centre each window before the cosine (default True). Raw positive
-        patches all look alike to a cosine, and convergence is several times
-        slower.
+        Mean-centre each window before the cosine (default True).
     normalize_windows : bool
-        Scale each (centred) window to unit length before it enters V2's
-        learning rule (default True); the text is silent on it. The
-        pre-response is a cosine either way, but unnormalised, a neuron's
-        weights are an average dominated by its high-contrast samples: on the
-        paper task high-contrast objects then claim most V2 neurons and the
-        others are recognised less often (10 epochs: 92.3 % unnormalised,
-        95.5 % normalised).
+        Scale each centred window to unit length before it enters V2's
+        learning rule (default True); the pre-response is a cosine either way.
     pulvinar_winner : {"window", "global"}
-        "window" (default): under the pulvinar the V2 winner is the best
-        mixed pre-response inside the pulvinar window. "global": Eq. 5.4-5.5
-        read literally, a global top-1 of the post-response, which leaves the
-        window's neurons tied at the pulvinar's value. The tie arises only
-        with ``competition="separate"``; with "mixed" every window neuron keeps
-        its own mixed pre-response under the pulvinar's lift, and the two
-        choices pick the same winner.
+        "window" (default): under the pulvinar the V2 winner is the best mixed
+        pre-response inside the pulvinar window; "global": Eq. 5.4-5.5 read
+        literally, a global top-1 of the post-response.
     competition : {"mixed", "separate"}
         "mixed" (default): each area mixes its L4 and L2/3 pre-responses, then
-        takes the top-1 (Eq. 4.10, the in-place layer's own rule), so a
-        top-down signal can shift a close bottom-up competition: attention.
-        "separate": Eq. 5.4-5.5 read literally, top-1 of L4 and of L2/3 apart,
-        then mixed; a top-down winner then beats the bottom-up one only when
-        (1 - alpha) t > alpha b, which in V2 (alpha = 0.75) almost never happens.
+        takes the top-1 (Eq. 4.10); "separate": Eq. 5.4-5.5 read literally,
+        top-1 of L4 and of L2/3 apart, then mixed.
     recruit_below : float in [0, 1]
-        Recruitment of idle V2 neurons, an addition to the dissertation (0
-        turns it off). After the neighbourhood phase V2 neurons stop being
-        recruited: every one has fired, and a (type, position) pair that no
-        neuron fits is served by a neighbour shared with other pairs, a blend
-        that fits none of them well, while other neurons win nothing at all.
-        With recruitment, when the winner under the pulvinar matches its
-        window (bottom-up cosine) below ``recruit_below``, an idle neuron of
-        the pulvinar window wins instead and starts anew: age 1, so it copies
-        its window, and its synapses onto PP and IT are cleared (they named
-        the pairs it used to win). The default, 0.6, was chosen with the
-        centre-surround stage on, leaving one training photograph out at a
-        time (7 folds, 10 epochs; the test photographs are never used):
-        0.5 gave 99.37 % / 0.67 px, 0.6 99.56 % / 0.65 px, 0.7 99.41 % /
-        0.66 px and 0.8 99.06 % / 0.73 px. Before the stage existed, one split
-        of new crops of the training photographs had picked 0.7.
+        Recruitment of idle V2 neurons, an addition (0 turns it off): after
+        the neighbourhood phase, when the winner under the pulvinar matches its
+        window (bottom-up cosine) below this value, an idle neuron of the
+        window wins instead and starts anew (age 1, synapses onto PP and IT
+        cleared). Default 0.6.
     idle_samples : int or None
         Presentations without firing after which a V2 neuron is idle; None is
-        one epoch of the task, ``n_types`` x positions (2 000).
+        one epoch of the task.
     premotor_recruit_below : float in [0, 1]
-        Recruitment in PP and IT, an addition to the dissertation (0 turns
-        it off): while training, a PP (IT) winner whose top-down match to the
-        imposed PM (TM) neuron is below this value does not stand for the
-        imposed position (type) yet; an unfired neuron of the area, the one
-        of best response, wins instead while one is left. Without it, a V2
-        neuron that won pairs at two neighbouring positions drives the PP
-        neuron of the first to win the second too (its bottom-up match beats
-        any unfired neuron's random top-down match), and PM can then name
-        only one of the two: after 30 epochs 347 of the 400 PP neurons had
-        fired, serving 1.74 positions each. In the leave-one-out validation
-        (with ``recruit_below=0.6``) it lowered the position error on all
-        seven folds, 0.65 to 0.60 px on average, with recognition 99.51 %
-        against 99.56 % without it.
+        Recruitment in PP and IT, an addition (0 turns it off): a winner whose
+        top-down match to the imposed motor is below this value gives way to
+        an unfired neuron while one is left. Default 0.5.
     type_gate : float in [0, 1]
-        Type-pure V2 neurons, an addition to the dissertation (0 turns it
-        off): while training, under the pulvinar, the V2 winner is the best
-        of the window's neurons of the imposed type, those whose synapses from
-        IT (the IT part of their top-down weights) draw at least this share
-        of their weight from IT neurons that stand for the imposed type (as
-        IT's top-down pre-response to the imposed TM says); neurons with no
-        synapses from IT qualify, and with no qualifying neuron in the
-        window, the window's plain winner wins. Without it, objects that look
-        alike share V2 neurons: a neuron that fits one garment at a
-        neighbouring position wins another garment's pair and learns it, and
-        IT can then name only one of the two. On five Fashion-MNIST garments
-        (one left-out training photograph, 10 epochs) 53 % of the V2 neurons
-        drew over a tenth of their IT weight from a second type. Leaving out
-        each training photograph in turn (7 folds, 10 epochs), free viewing
-        recognised 96.46 % of the garments without the gate and 99.76 % with
-        it at 0.5 (99.94 % with ``pp_feedback_gain=0.5``); the paper task
-        99.51 % and 99.63 %. Stricter, 0.7, placed type-pure neurons off the
-        exact positions: 0.73 px against 0.63 px (two folds, a scratch version). It applies
-        with ``pulvinar_winner="window"``.
+        Type-pure V2 neurons, an addition (0 turns it off): under the pulvinar
+        the V2 winner is the best of the window's neurons that draw at least
+        this share of their IT synapse weight from IT neurons of the imposed
+        type (:func:`cortexdev.wwn.kernels.type_gate_candidates`). Default 0.5;
+        it applies with ``pulvinar_winner="window"``.
     pp_feedback_gain : float in [0, 1]
-        The gain of PP's response in V2's top-down (L2/3) input, against 1
-        for IT's, an addition to the dissertation (1 is Eq. 5.3 as written).
-        Whenever PM is imposed (in training, and in position-based attention)
-        PP's response is about 0.25 b + 0.75 (alpha = 0.25), while IT's in
-        free viewing is about 0.25 b: at full gain V2's top-down input says
-        "this position" far louder than "this type", and favours the
-        neurons that served exactly that position over those of the right
-        type beside it. On the garments (7 folds, 10 epochs, with the type
-        gate) position given then recognised 99.15 % against 99.76 % free;
-        the default 0.5 gave 99.71 % against 99.94 %, the best free viewing
-        over both object sets of the gains (1, 0.7, 0.5, 0.3, 0.15) at which
-        position given recognises the paper task at least as well as free
-        viewing (99.69 % against 99.66 %). A network keeps the gain it was
-        first trained with (``pp_feedback_gain_``), because V2's top-down
-        weights learn the scaled responses.
-    surround_sigma : float
-        A centre-surround stage in front of V2, standing for the LGN that
-        the dissertation omits, an addition to it (0 turns it off): V2 sees
-        each image minus its Gaussian blur of this width (px). Without it the
-        step from a pasted object to a flat background is the strongest
-        structure in any window that holds part of the object, and smooth
-        templates match it far from the object (false matches); after the
-        stage a flat region is zero and edges count for what they are. It
-        runs inside :meth:`partial_fit` and :meth:`predict`: callers pass raw
-        images. The default was chosen on the training photographs alone,
-        leaving one out at a time as the test background (7 folds, 10
-        epochs): the best free-viewing recognition, among the widths 2, 3,
-        4 and 5 px and a few variants (divisive contrast normalisation, a
-        blurred centre), of those at which position given recognises at least
-        as well as free viewing, type given finds at least as well, and the
-        position error is at most 0.7 px (with ``recruit_below=0.7``, then
-        the default). 5 px gave 99.41 % / 0.66 px there (3 px: 99.14 % /
-        0.64 px, with position given 0.5 points below free viewing),
-        against 98.49 % / 0.75 px without the stage. A network keeps the
-        width it was first trained with (``surround_sigma_``).
+        The gain of PP's response in V2's top-down input, against 1 for IT's,
+        an addition (1 is Eq. 5.3 as written). Default 0.5. A network keeps
+        the gain it was first trained with (``pp_feedback_gain_``).
+    surround_sigma : float >= 0
+        A centre-surround (LGN) stage in front of V2, an addition (0 turns it
+        off): V2 sees each image minus its Gaussian blur of this width (px);
+        callers pass raw images. Default 5. A network keeps the width it was
+        first trained with (``surround_sigma_``).
     schedule : AmnesicSchedule or None
         Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
     random_state : int or None
@@ -250,6 +178,8 @@ class WhereWhatNetwork(BaseEstimator):
         neighbourhood_samples=None,
         neighbourhood_layers="v2",
         init="uniform",
+        g_slope=0.0,
+        g_centre=0.5,
         exclude_unfired=True,
         center_windows=True,
         normalize_windows=True,
@@ -279,6 +209,8 @@ class WhereWhatNetwork(BaseEstimator):
         self.neighbourhood_samples = neighbourhood_samples
         self.neighbourhood_layers = neighbourhood_layers
         self.init = init
+        self.g_slope = g_slope
+        self.g_centre = g_centre
         self.exclude_unfired = exclude_unfired
         self.center_windows = center_windows
         self.normalize_windows = normalize_windows
@@ -315,9 +247,7 @@ class WhereWhatNetwork(BaseEstimator):
             "alpha_v2", "gamma_v2", "alpha_pp", "alpha_it", "recruit_below", "premotor_recruit_below", "type_gate",
             "pp_feedback_gain",
         ):
-            value = getattr(self, name)
-            if not isinstance(value, numbers.Real) or not 0.0 <= value <= 1.0:
-                raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
+            check_unit_interval(name, getattr(self, name))
         sigma = self.surround_sigma
         if isinstance(sigma, bool) or not isinstance(sigma, numbers.Real) or not 0.0 <= sigma < np.inf:
             raise ValueError(f"surround_sigma must be a finite number >= 0 (0: no centre-surround stage), got {sigma!r}")
@@ -337,28 +267,39 @@ class WhereWhatNetwork(BaseEstimator):
             integer("neighbourhood_samples", 0)
         if self.idle_samples is not None:
             integer("idle_samples", 0)
-        if self.schedule is not None and not isinstance(self.schedule, AmnesicSchedule):
-            raise TypeError(f"schedule must be an AmnesicSchedule or None, got {type(self.schedule).__name__}")
+        check_schedule(self.schedule)
         neighbourhood_offsets(self.neighbourhood)
+        self._layer_specs()  # the areas' own checks (init, g)
+
+    def _layer_specs(self) -> dict:
+        """Each area's InPlaceLayer parameters: the rule the network runs, in the layers' alpha convention."""
+        n_pos, s2 = self.n_positions, self.object_size**2
+        n_v2 = n_pos * n_pos * self.v2_depth
+        n_pp, n_it = int(np.prod(self.pp_grid)), int(np.prod(self.it_grid))
+        premotor_hood = self.neighbourhood if self.neighbourhood_layers == "all" else None
+        others = "uniform" if self.init == "gaussian" else self.init
+        g = dict(k=1, schedule=self.schedule, g_slope=self.g_slope, g_centre=self.g_centre)
+        specs = {
+            "v2_": dict(grid=(n_pos, n_pos, self.v2_depth), n_inputs=s2, n_top=n_pp + n_it, alpha=1.0 - self.alpha_v2,
+                        neighbourhood=self.neighbourhood, init=self.init, **g),
+            "pp_": dict(grid=tuple(self.pp_grid) + (1,), n_inputs=n_v2, n_top=n_pos * n_pos, alpha=1.0 - self.alpha_pp,
+                        neighbourhood=premotor_hood, init=others, **g),
+            "it_": dict(grid=tuple(self.it_grid) + (1,), n_inputs=n_v2, n_top=self.n_types, alpha=1.0 - self.alpha_it,
+                        neighbourhood=premotor_hood, init=others, **g),
+            "pm_": dict(grid=(n_pos, n_pos, 1), n_inputs=n_pp, n_top=0, alpha=0.0, init=others, **g),
+            "tm_": dict(grid=(self.n_types, 1, 1), n_inputs=n_it, n_top=0, alpha=0.0, init=others, **g),
+        }
+        for spec in specs.values():
+            InPlaceLayer(**spec)._check_params()
+        return specs
 
     def _initialize(self) -> None:
         self._check_params()
         rng = np.random.default_rng(self.random_state)
-        n_pos, s2 = self.n_positions, self.object_size**2
-        n_pp, n_it = int(np.prod(self.pp_grid)), int(np.prod(self.it_grid))
-
-        def layer(grid, n_inputs, n_top, alpha):
-            return InPlaceLayer(
-                grid=tuple(grid), n_inputs=n_inputs, n_top=n_top, alpha=alpha, k=1,
-                schedule=self.schedule, init=self.init, random_state=int(rng.integers(2**63)),
-            ).initialize()
-
-        # InPlaceLayer's alpha weights top-down; Eq. 5.5's alpha weights L4 (bottom-up).
-        self.v2_ = layer((n_pos, n_pos, self.v2_depth), s2, n_pp + n_it, 1.0 - self.alpha_v2)
-        self.pp_ = layer(tuple(self.pp_grid) + (1,), self.v2_.n_neurons, n_pos * n_pos, 1.0 - self.alpha_pp)
-        self.it_ = layer(tuple(self.it_grid) + (1,), self.v2_.n_neurons, self.n_types, 1.0 - self.alpha_it)
-        self.pm_ = layer((n_pos, n_pos, 1), n_pp, 0, 0.0)
-        self.tm_ = layer((self.n_types, 1, 1), n_it, 0, 0.0)
+        for name, spec in self._layer_specs().items():
+            setattr(self, name, InPlaceLayer(**spec, random_state=int(rng.integers(2**63))).initialize())
+        n_pos = self.n_positions
+        n_pp, n_it = self.pp_.n_neurons, self.it_.n_neurons
         pixels = self.input_size**2
         self.v2_crs_ = np.zeros((self.v2_.n_neurons, pixels))
         self.pp_crs_ = np.zeros((n_pp, pixels))
@@ -440,28 +381,30 @@ class WhereWhatNetwork(BaseEstimator):
             self.v2_last_fired_ = np.full(self.v2_.n_neurons, self.n_samples_seen_ - 1, dtype=np.int64)
         if not hasattr(self, "surround_sigma_"):  # saved before the centre-surround stage existed
             self.surround_sigma_ = 0.0
-        hood_samples = (
-            self.n_types * self.n_positions**2 if self.neighbourhood_samples is None else self.neighbourhood_samples
+        areas = tuple(layer.area() for layer in self._areas())
+        traces = kernels.Traces(
+            self.v2_crs_, self.pp_crs_, self.it_crs_, self.pp_class_counts_, self.it_class_counts_, self.v2_last_fired_
         )
-        schedule = self.v2_._schedule_array()
-        v2, pp, it, pm, tm = self.v2_, self.pp_, self.it_, self.pm_, self.tm_
-        grid = lambda layer: np.asarray(layer.grid_shape, dtype=np.int64)  # noqa: E731
-        kernels.train_kernel(
-            self._surround(images), images, positions, types, self.n_samples_seen_, hood_samples, self.neighbourhood_layers == "all",
-            self.object_size, bool(self.center_windows), bool(self.normalize_windows), _PULVINAR_WINNERS[self.pulvinar_winner],
-            self.competition == "separate", float(self.alpha_v2), float(self.gamma_v2), float(self.alpha_pp), float(self.alpha_it),
-            int(self.n_iterations), neighbourhood_offsets(self.neighbourhood), neighbourhood_offsets(None), schedule,
-            v2.bottom_up_, v2.top_down_, v2.ages_, grid(v2),
-            pp.bottom_up_, pp.top_down_, pp.ages_, grid(pp),
-            it.bottom_up_, it.top_down_, it.ages_, grid(it),
-            pm.bottom_up_, np.zeros((pm.n_neurons, 0)), pm.ages_,
-            tm.bottom_up_, np.zeros((tm.n_neurons, 0)), tm.ages_,
-            self.v2_crs_, self.pp_crs_, self.it_crs_, self.pp_class_counts_, self.it_class_counts_,
-            float(self.recruit_below), hood_samples if self.idle_samples is None else int(self.idle_samples),
-            self.v2_last_fired_, float(self.premotor_recruit_below), float(self.type_gate), self._pp_gain(),
-        )
+        kernels.train(self._surround(images), images, positions, types, self.n_samples_seen_, areas, self._wiring(), traces)
         self.n_samples_seen_ += len(images)
         return self
+
+    def _areas(self) -> tuple[InPlaceLayer, ...]:
+        return self.v2_, self.pp_, self.it_, self.pm_, self.tm_
+
+    def _wiring(self) -> kernels.Wiring:
+        """The network's constants for the kernels."""
+        one_epoch = self.n_types * self.n_positions**2
+        return kernels.Wiring(
+            object_size=int(self.object_size), center=bool(self.center_windows), normalize=bool(self.normalize_windows),
+            pulvinar_winner=_PULVINAR_WINNERS[self.pulvinar_winner], separate=self.competition == "separate",
+            gamma_v2=float(self.gamma_v2), n_iterations=int(self.n_iterations),
+            hood_samples=one_epoch if self.neighbourhood_samples is None else int(self.neighbourhood_samples),
+            hood_all_layers=self.neighbourhood_layers == "all", recruit_below=float(self.recruit_below),
+            idle_samples=one_epoch if self.idle_samples is None else int(self.idle_samples),
+            premotor_recruit_below=float(self.premotor_recruit_below), type_gate=float(self.type_gate),
+            pp_gain=self._pp_gain(), offsets=neighbourhood_offsets(self.neighbourhood),
+        )
 
     def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
         """Forget everything, then :meth:`partial_fit` ``epochs`` times over the stimuli."""
@@ -476,8 +419,12 @@ class WhereWhatNetwork(BaseEstimator):
         return self
 
     # ------------------------------------------------------------ prediction
+    def _check_trained(self) -> None:
+        if not hasattr(self, "v2_"):
+            raise ValueError("this WhereWhatNetwork is not trained yet: call partial_fit first")
+
     def v2_bottom_up(self, images, chunk: int = _CHUNK) -> np.ndarray:
-        """V2-L4 pre-responses (Eq. 5.2) of a batch of raw images, (N, n_v2), as matrix products.
+        """V2-L4 pre-responses (Eq. 5.2) of a batch of raw images, (N, n_v2).
 
         The images pass the centre-surround stage (``surround_sigma_``) first.
 
@@ -485,14 +432,14 @@ class WhereWhatNetwork(BaseEstimator):
         rows r .. r + s - 1, which are contiguous: with each neuron's weights
         zero-padded to the full image width, all neurons of the row are one
         matrix product ``image_rows @ W_row`` for the whole batch. The products
-        run in float32 (twice the speed; cosines within about 1e-6 of the
-        float64 ones that training uses), the norms and means in float64.
-        The batch is processed ``chunk`` images at a time, so the temporaries
-        stay small whatever its size (``chunk`` changes the result only by
-        float32 rounding, about 1e-7).
+        run in float32 (cosines within about 1e-6 of the float64 ones of
+        :func:`cortexdev.wwn.kernels.v2_bottom_up`, which training uses: one
+        image at a time, the weights change between images), the norms and
+        means in float64. The batch is processed ``chunk`` images at a time,
+        so the temporaries stay small (``chunk`` changes the result only by
+        float32 rounding).
         """
-        if not hasattr(self, "v2_"):
-            raise ValueError("this WhereWhatNetwork is not trained yet: call partial_fit first")
+        self._check_trained()
         images = self._check_images(images)
         if not is_int(chunk) or chunk < 1:
             raise ValueError(f"chunk must be a positive integer, got {chunk!r}")
@@ -529,6 +476,45 @@ class WhereWhatNetwork(BaseEstimator):
                 out[:, r][denom <= 0] = 0.0
             yield start, out.reshape(n, -1)
 
+    def v2_windows(self, images) -> np.ndarray:
+        """The window each V2 neuron reads, (N, n_v2, object_size**2), as it learns it.
+
+        After the centre-surround stage, mean-centred (``center_windows``) and
+        scaled to unit length (``normalize_windows``). ``net.v2_.pre_response(
+        net.v2_windows(images), z)`` is the network's V2 pre-response
+        (:meth:`v2_pre_response`); the array is large (3.4 MB an image at the
+        paper's sizes), so pass few images.
+        """
+        self._check_trained()
+        images = self._surround(self._check_images(images))
+        n_pos, s2 = self.n_positions, self.object_size**2
+        windows = np.empty((len(images), n_pos * n_pos, s2))
+        for t, image in enumerate(images):
+            kernels.windows_of(image, self.object_size, bool(self.center_windows), bool(self.normalize_windows), windows[t])
+        return np.repeat(windows, self.v2_depth, axis=1)
+
+    def v2_pre_response(self, images, top_down=None) -> np.ndarray:
+        """V2's pre-response as training computes it: Eq. 5.2 and Eq. 5.3 mixed (Eq. 4.10), (N, n_v2).
+
+        ``top_down`` (N, n_pp + n_it) is V2's L2/3 input (the PP response,
+        scaled by ``pp_feedback_gain_``, then the IT response); None is silent.
+        """
+        self._check_trained()
+        images = np.ascontiguousarray(self._surround(self._check_images(images)))
+        v2 = self.v2_.area()
+        bottom = np.empty((len(images), self.v2_.n_neurons))
+        kernels.v2_bottom_up(images, v2.bottom_up, v2.bottom_norms, self.object_size, self.v2_depth, bool(self.center_windows), bottom)
+        n_top = self.v2_.n_top
+        Z = np.zeros((len(bottom), n_top)) if top_down is None else np.asarray(top_down, dtype=np.float64)
+        if Z.shape != (len(bottom), n_top) or not np.all(np.isfinite(Z)):
+            raise ValueError(f"top_down must be finite numbers of shape ({len(bottom)}, {n_top}), got {Z.shape}")
+        out, top = np.empty_like(bottom), np.empty(bottom.shape[1])
+        candidates = np.ones(bottom.shape[1], dtype=bool)
+        for t in range(len(bottom)):
+            layer_kernels.sparse_cosine(v2.top_down, v2.top_norms, Z[t], top)
+            kernels.compete(v2, bottom[t], top, False, candidates, out[t])
+        return out
+
     def _candidates(self, layer: InPlaceLayer) -> np.ndarray:
         fired = layer.ages_ > 1
         if not self.exclude_unfired or not fired.any():
@@ -550,8 +536,7 @@ class WhereWhatNetwork(BaseEstimator):
         -------
         WhereWhatPrediction with ``positions`` (N, 2) from PM and ``types`` (N,) from TM.
         """
-        if not hasattr(self, "v2_"):
-            raise ValueError("this WhereWhatNetwork is not trained yet: call partial_fit first")
+        self._check_trained()
         images = self._check_images(images)
         n = len(images)
         given_p = np.full(n, -1, dtype=np.int64)
@@ -565,19 +550,12 @@ class WhereWhatNetwork(BaseEstimator):
         out_p = np.empty(n, dtype=np.int64)
         out_t = np.empty(n, dtype=np.int64)
         out_v2 = np.empty(n, dtype=np.int64)
-        v2, pp, it, pm, tm = self.v2_, self.pp_, self.it_, self.pm_, self.tm_
-        candidates = [self._candidates(layer) for layer in (v2, pp, it, pm, tm)]
+        areas = tuple(layer.area() for layer in self._areas())
+        candidates = tuple(self._candidates(layer) for layer in self._areas())
+        wiring = self._wiring()
         for start, block in self._bottom_up_blocks(images, _CHUNK):
             part = slice(start, start + len(block))
-            kernels.predict_kernel(
-                block, given_p[part], given_t[part], self.competition == "separate",
-                float(self.alpha_v2), float(self.alpha_pp), float(self.alpha_it), int(self.n_iterations), self._pp_gain(),
-                v2.bottom_up_, v2.top_down_, candidates[0],
-                pp.bottom_up_, pp.top_down_, candidates[1],
-                it.bottom_up_, it.top_down_, candidates[2],
-                pm.bottom_up_, candidates[3], tm.bottom_up_, candidates[4],
-                out_p[part], out_t[part], out_v2[part],
-            )
+            kernels.predict(block, given_p[part], given_t[part], areas, candidates, wiring, out_p[part], out_t[part], out_v2[part])
         return WhereWhatPrediction(np.column_stack(np.divmod(out_p, self.n_positions)), out_t, out_v2)
 
     def evaluate(self, images, positions, types) -> dict:

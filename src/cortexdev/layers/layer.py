@@ -1,11 +1,11 @@
-"""The in-place neuron layer: the one learning mechanism every network here is wired from.
+"""The in-place neuron layer: the state and batched API on the compiled kernels of :mod:`cortexdev.layers.kernels`.
 
 A layer is a grid of neurons (rows x cols x depth). Each neuron owns a
 bottom-up weight vector, an optional top-down weight vector and an age, and
 nothing else: there is no extracellular learner (§4.6). One time step is
 
 1. pre-response, the cosine of weights and input, bottom-up and top-down mixed
-   by ``alpha`` (Eq. 4.10; Eq. 5.2-5.3 are the two halves);
+   by ``alpha``, through the sigmoid g (Eq. 4.10; Eq. 5.2-5.3 are the halves);
 2. competition: the top-k pre-responses survive (lateral inhibition, Eq. 4.6,
    Eq. 5.4), together with their grid neighbours (lateral excitation, Alg. 1
    lines 10-12); firing neurons copy their pre-response, the rest are silent;
@@ -16,27 +16,21 @@ nothing else: there is no extracellular learner (§4.6). One time step is
 Inputs are either shared by all neurons, shape (n_samples, n_inputs), or local
 to each neuron (a receptive field), shape (n_samples, n_neurons, n_inputs),
 as in the Where-What Network's V2 where each neuron sees its own window.
-
-Everything is vectorised over neurons; the only loop is over samples, because
-each sample's competition depends on the weights the previous one left.
 """
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
-from numba import njit
 from sklearn.base import BaseEstimator
 
-from cortexdev._checks import is_int
+from cortexdev._checks import check_numeric, check_schedule, check_unit_interval, is_int
 from cortexdev.io import register
-from cortexdev.plasticity import AmnesicSchedule, phi_scalar
+from cortexdev.layers import kernels
+from cortexdev.plasticity import AmnesicSchedule
 
-__all__ = ["InPlaceLayer", "neighbourhood_offsets"]
+__all__ = ["InPlaceLayer", "neighbourhood_offsets", "gaussian_template"]
 
-_INITS = ("normal", "uniform", "zeros")
-_TIE_DECIMALS = 12
+_INITS = ("normal", "uniform", "zeros", "gaussian")
 
 
 def neighbourhood_offsets(neighbourhood) -> np.ndarray:
@@ -59,12 +53,6 @@ def neighbourhood_offsets(neighbourhood) -> np.ndarray:
         )
     axes = [np.arange(-(s // 2), s // 2 + 1) for s in sizes]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-
-
-def _cosine_rows(W: np.ndarray) -> np.ndarray:
-    """Rows of W scaled to unit length; all-zero rows stay zero (cosine 0, never NaN)."""
-    norms = np.linalg.norm(W, axis=-1, keepdims=True)
-    return np.divide(W, norms, out=np.zeros_like(W), where=norms > 0)
 
 
 @register
@@ -90,10 +78,22 @@ class InPlaceLayer(BaseEstimator):
     schedule : AmnesicSchedule or None
         Plasticity schedule of Phi(age); None means ``AmnesicSchedule()``
         (t1=20, t2=200, c=2, r=2000).
-    init : {"normal", "uniform", "zeros"}, default "normal"
-        Initial weights: standard normal, uniform in [0, 1), or zero. A zero
-        neuron has cosine 0 with every input. The first update of a neuron
-        (age 1, Phi = 1) replaces its initial weights.
+    init : {"normal", "uniform", "zeros", "gaussian"}, default "normal"
+        Initial weights: standard normal, uniform in [0, 1), zero, or
+        "gaussian", §5.7.1's pattern-free template: every neuron's bottom-up
+        weights are one 2-D Gaussian over its square receptive field (side
+        ``sqrt(n_inputs)``, sigma = side / 4, peak 1) plus uniform noise of
+        1 % of the peak, so that ties break at random; its top-down weights
+        are uniform in [0, 1). A zero neuron has cosine 0 with every input.
+        The first update of a neuron (age 1, Phi = 1) replaces its initial
+        weights.
+    g_slope : float >= 0, default 0.0
+        Slope of the sigmoid g of Eq. 4.10, ``g(u) = 1 / (1 + exp(-g_slope
+        (u - g_centre)))``, applied to the mixed pre-response; 0 is the
+        identity (the default). Every neuron shares g: the dissertation calls
+        g_i neuron-specific but gives no rule that makes them differ.
+    g_centre : float, default 0.5
+        The pre-response at which g is 1/2.
     random_state : int, numpy Generator or None
         Seed of the layer's own generator (initial weights).
 
@@ -113,6 +113,8 @@ class InPlaceLayer(BaseEstimator):
     (1, 17)
     """
 
+    __module__ = "cortexdev.layers"  # its public home, and the class name saved files carry
+
     def __init__(
         self,
         grid=(1, 1, 1),
@@ -123,6 +125,8 @@ class InPlaceLayer(BaseEstimator):
         neighbourhood=None,
         schedule=None,
         init="normal",
+        g_slope=0.0,
+        g_centre=0.5,
         random_state=None,
     ):
         self.grid = grid
@@ -133,6 +137,8 @@ class InPlaceLayer(BaseEstimator):
         self.neighbourhood = neighbourhood
         self.schedule = schedule
         self.init = init
+        self.g_slope = g_slope
+        self.g_centre = g_centre
         self.random_state = random_state
 
     # ------------------------------------------------------------------ setup
@@ -160,14 +166,18 @@ class InPlaceLayer(BaseEstimator):
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
         if self.k > self.n_neurons:
             raise ValueError(f"k={self.k} exceeds the number of neurons ({self.n_neurons})")
-        if not isinstance(self.alpha, numbers.Real) or not 0.0 <= self.alpha <= 1.0:
-            raise ValueError(f"alpha must be a number in [0, 1], got {self.alpha!r}")
+        check_unit_interval("alpha", self.alpha)
         if self.alpha > 0 and self.n_top == 0:
             raise ValueError(f"alpha={self.alpha} weights a top-down input, but n_top=0 (no top-down weights)")
         if self.init not in _INITS:
             raise ValueError(f"init must be one of {_INITS}, got {self.init!r}")
-        if self.schedule is not None and not isinstance(self.schedule, AmnesicSchedule):
-            raise TypeError(f"schedule must be an AmnesicSchedule or None, got {type(self.schedule).__name__}")
+        if self.init == "gaussian" and round(np.sqrt(self.n_inputs)) ** 2 != self.n_inputs:
+            raise ValueError(f"init='gaussian' needs a square receptive field, but n_inputs={self.n_inputs} is not a square")
+        if isinstance(self.g_slope, bool) or not isinstance(self.g_slope, (int, float)) or not 0.0 <= self.g_slope < np.inf:
+            raise ValueError(f"g_slope must be a finite number >= 0, got {self.g_slope!r}")
+        if isinstance(self.g_centre, bool) or not isinstance(self.g_centre, (int, float)) or not np.isfinite(self.g_centre):
+            raise ValueError(f"g_centre must be a finite number, got {self.g_centre!r}")
+        check_schedule(self.schedule)
         neighbourhood_offsets(self.neighbourhood)
 
     def initialize(self) -> "InPlaceLayer":
@@ -176,15 +186,17 @@ class InPlaceLayer(BaseEstimator):
         rng = np.random.default_rng(self.random_state)
         n = self.n_neurons
 
-        def draw(d):
-            if self.init == "normal":
+        def draw(d, init):
+            if init == "normal":
                 return rng.standard_normal((n, d))
-            if self.init == "uniform":
+            if init == "uniform":
                 return rng.random((n, d))
+            if init == "gaussian":
+                return gaussian_template(d) + 0.01 * rng.random((n, d))
             return np.zeros((n, d))
 
-        self.bottom_up_ = draw(self.n_inputs)
-        self.top_down_ = draw(self.n_top) if self.n_top else None
+        self.bottom_up_ = draw(self.n_inputs, self.init)
+        self.top_down_ = draw(self.n_top, "uniform" if self.init == "gaussian" else self.init) if self.n_top else None
         self.ages_ = np.ones(n, dtype=np.int64)
         return self
 
@@ -194,10 +206,7 @@ class InPlaceLayer(BaseEstimator):
 
     # ------------------------------------------------------------ validation
     def _check_bottom_up(self, X) -> np.ndarray:
-        X = np.asarray(X)
-        if X.dtype == object or not (np.issubdtype(X.dtype, np.number) or X.dtype == bool):
-            raise TypeError(f"bottom-up input must be numeric, got dtype {X.dtype}")
-        X = X.astype(np.float64, copy=False)
+        X = check_numeric("bottom-up input", X).astype(np.float64, copy=False)
         shared = (self.n_inputs,)
         local = (self.n_neurons, self.n_inputs)
         if X.ndim == 1:
@@ -209,7 +218,7 @@ class InPlaceLayer(BaseEstimator):
             )
         if len(X) == 0:
             raise ValueError("bottom-up input is an empty batch (0 samples)")
-        finite, zero = _scan_rows(X.reshape(len(X), -1))
+        finite, zero = kernels.scan_rows(X.reshape(len(X), -1))
         if not finite:
             raise ValueError("bottom-up input contains NaN or infinity")
         if np.any(zero):
@@ -224,10 +233,7 @@ class InPlaceLayer(BaseEstimator):
             return None
         if not self.n_top:
             raise ValueError("a top-down input was given, but the layer has no top-down weights (n_top=0)")
-        Z = np.asarray(Z)
-        if Z.dtype == object or not (np.issubdtype(Z.dtype, np.number) or Z.dtype == bool):
-            raise TypeError(f"top-down input must be numeric, got dtype {Z.dtype}")
-        Z = Z.astype(np.float64, copy=False)
+        Z = check_numeric("top-down input", Z).astype(np.float64, copy=False)
         if Z.ndim == 1:
             Z = Z[None, :]
         if Z.shape != (n_samples, self.n_top):
@@ -245,6 +251,47 @@ class InPlaceLayer(BaseEstimator):
         return response
 
     # -------------------------------------------------------------- response
+    def area(self) -> kernels.Area:
+        """The layer as the kernels take it: views of its arrays, fresh norms, its rule's constants."""
+        self._ensure_initialized()
+        T = self.top_down_ if self.top_down_ is not None else np.zeros((self.n_neurons, 0))
+        bottom_norms, top_norms = np.empty(self.n_neurons), np.empty(self.n_neurons)
+        kernels.row_norms(self.bottom_up_, bottom_norms)
+        kernels.row_norms(T, top_norms)
+        s = self.schedule or AmnesicSchedule()
+        return kernels.Area(
+            self.bottom_up_, T, self.ages_, bottom_norms, top_norms, np.asarray(self.grid_shape, dtype=np.int64),
+            float(self.alpha), np.array([s.t1, s.t2, s.c, s.r], dtype=np.float64), float(self.g_slope), float(self.g_centre),
+        )
+
+    def _responses(self, X, Z, rule) -> np.ndarray:
+        """Eq. 4.10 for checked inputs, batched: the dot products by BLAS, the rest by the kernels.
+
+        ``rule`` is (alpha, g_slope, g_centre); ``Z=None`` is a silent top-down
+        input, ``X=None`` a silent bottom-up one (for the top-down cosine alone).
+        """
+        area = self.area()
+        if X is None:
+            dots, x_norms = np.zeros((len(Z), self.n_neurons)), np.zeros((len(Z), 1))
+            rows = np.zeros(self.n_neurons, dtype=np.int64)
+        elif X.ndim == 2:
+            dots = X @ self.bottom_up_.T
+            x_norms = np.linalg.norm(X, axis=1)[:, None]
+            rows = np.zeros(self.n_neurons, dtype=np.int64)
+        else:
+            dots = np.einsum("snd,nd->sn", X, self.bottom_up_)
+            x_norms = np.sqrt(np.einsum("snd,snd->sn", X, X))
+            rows = np.arange(self.n_neurons, dtype=np.int64)
+        if Z is None:
+            top_dots, z_norms = np.zeros((len(dots), 0)), np.zeros(len(dots))
+        else:
+            top_dots, z_norms = Z @ area.top_down.T, np.linalg.norm(Z, axis=1)
+        out = np.empty((len(dots), self.n_neurons))
+        kernels.pre_response_rows(
+            dots, area.bottom_norms, x_norms, rows, top_dots, area.top_norms, z_norms, np.asarray(rule, dtype=np.float64), out,
+        )
+        return out
+
     def bottom_up_response(self, X) -> np.ndarray:
         """Cosine of each neuron's bottom-up weights with its input (Eq. 5.2), (n_samples, n_neurons).
 
@@ -252,18 +299,7 @@ class InPlaceLayer(BaseEstimator):
         whose own window is all zero gets cosine 0.
         """
         self._ensure_initialized()
-        X = self._check_bottom_up(X)
-        return self._bottom_up_cosine(X, _cosine_rows(self.bottom_up_))
-
-    @staticmethod
-    def _bottom_up_cosine(X: np.ndarray, W_unit: np.ndarray) -> np.ndarray:
-        if X.ndim == 2:
-            return _cosine_rows(X) @ W_unit.T
-        # Local inputs: divide the dots by the window norms rather than
-        # normalising a copy of the whole (samples, neurons, inputs) array.
-        norms = np.sqrt(np.einsum("snd,snd->sn", X, X))
-        dots = np.einsum("snd,nd->sn", X, W_unit)
-        return np.divide(dots, norms, out=np.zeros_like(dots), where=norms > 0)
+        return self._responses(self._check_bottom_up(X), None, (0.0, 0.0, 0.0))
 
     def top_down_response(self, Z) -> np.ndarray:
         """Cosine of each neuron's top-down weights with the top-down input (Eq. 5.3).
@@ -274,23 +310,17 @@ class InPlaceLayer(BaseEstimator):
         self._ensure_initialized()
         Z = np.asarray(Z)
         Z = self._check_top_down(Z, len(Z) if Z.ndim > 1 else 1)
-        return _cosine_rows(Z) @ _cosine_rows(self.top_down_).T
+        return self._responses(None, Z, (1.0, 0.0, 0.0))
 
     def pre_response(self, X, Z=None) -> np.ndarray:
-        """(1 - alpha) bottom-up cosine + alpha top-down cosine (Eq. 4.10), (n_samples, n_neurons).
+        """g((1 - alpha) bottom-up cosine + alpha top-down cosine) (Eq. 4.10), (n_samples, n_neurons).
 
         ``Z=None`` is a silent top-down input: the top-down term is 0.
         """
         self._ensure_initialized()
         X = self._check_bottom_up(X)
         Z = self._check_top_down(Z, len(X))
-        return self._pre_response(X, Z, _cosine_rows(self.bottom_up_), None if Z is None else _cosine_rows(self.top_down_))
-
-    def _pre_response(self, X, Z, W_unit, T_unit) -> np.ndarray:
-        pre = self._bottom_up_cosine(X, W_unit)
-        if Z is None:
-            return (1.0 - self.alpha) * pre
-        return (1.0 - self.alpha) * pre + self.alpha * (_cosine_rows(Z) @ T_unit.T)
+        return self._responses(X, Z, (self.alpha, self.g_slope, self.g_centre))
 
     def compete(self, pre, k=None, neighbourhood="layer", candidates=None) -> np.ndarray:
         """Lateral inhibition: top-k winners and their grid neighbours fire (Eq. 4.6, Alg. 1 l. 10-12).
@@ -327,7 +357,7 @@ class InPlaceLayer(BaseEstimator):
             raise ValueError("pre-response contains NaN")
         k, offsets, candidates = self._competition_args(len(pre), k, neighbourhood, candidates)
         firing = np.zeros(pre.shape, dtype=bool)
-        _firing_kernel(pre, k, offsets, np.asarray(self.grid_shape, dtype=np.int64), candidates, firing)
+        kernels.firing_rows(pre, k, offsets, np.asarray(self.grid_shape, dtype=np.int64), candidates, firing)
         return firing
 
     def _competition_args(self, n_samples, k, neighbourhood, candidates):
@@ -347,10 +377,6 @@ class InPlaceLayer(BaseEstimator):
                 raise ValueError(f"every sample needs at least k={k} candidate neurons")
         return int(k), offsets, candidates
 
-    def _schedule_array(self) -> np.ndarray:
-        s = self.schedule or AmnesicSchedule()
-        return np.array([s.t1, s.t2, s.c, s.r], dtype=np.float64)
-
     def _kernel_inputs(self, X, Z):
         """Inputs as the kernels take them.
 
@@ -362,8 +388,7 @@ class InPlaceLayer(BaseEstimator):
         else:
             X3, rows = X, np.arange(self.n_neurons, dtype=np.int64)
         Z2 = np.zeros((len(X), 0)) if Z is None else Z
-        T = self.top_down_ if self.top_down_ is not None else np.zeros((self.n_neurons, 0))
-        return np.ascontiguousarray(X3), rows, np.ascontiguousarray(Z2), T
+        return np.ascontiguousarray(X3), rows, np.ascontiguousarray(Z2)
 
     # -------------------------------------------------------------- learning
     def learn(self, X, Z=None, response=None, firing=None) -> "InPlaceLayer":
@@ -394,8 +419,8 @@ class InPlaceLayer(BaseEstimator):
         firing = response != 0 if firing is None else np.atleast_2d(np.asarray(firing, dtype=bool))
         if firing.shape != response.shape:
             raise ValueError(f"firing must have shape {response.shape}, got {firing.shape}")
-        X3, rows, Z2, T = self._kernel_inputs(X, Z)
-        _learn_kernel(X3, rows, Z2, Z is not None, self.bottom_up_, T, self.ages_, response, firing, self._schedule_array())
+        X3, rows, Z2 = self._kernel_inputs(X, Z)
+        kernels.learn_rows(self.area(), X3, rows, Z2, Z is not None, response, firing)
         return self
 
     def update(self, X, Z=None, *, k=None, neighbourhood="layer", candidates=None) -> np.ndarray:
@@ -409,12 +434,9 @@ class InPlaceLayer(BaseEstimator):
         X = self._check_bottom_up(X)
         Z = self._check_top_down(Z, len(X))
         k, offsets, candidates = self._competition_args(len(X), k, neighbourhood, candidates)
-        X3, rows, Z2, T = self._kernel_inputs(X, Z)
+        X3, rows, Z2 = self._kernel_inputs(X, Z)
         responses = np.zeros((len(X), self.n_neurons))
-        _online_kernel(
-            X3, rows, Z2, Z is not None, self.bottom_up_, T, self.ages_, float(self.alpha), k, offsets,
-            np.asarray(self.grid_shape, dtype=np.int64), candidates, self._schedule_array(), responses,
-        )
+        kernels.online_update(self.area(), X3, rows, Z2, Z is not None, k, offsets, candidates, responses)
         return responses
 
     def respond(self, X, Z=None, *, k=None, neighbourhood="layer", candidates=None) -> np.ndarray:
@@ -422,146 +444,10 @@ class InPlaceLayer(BaseEstimator):
         return self.compete(self.pre_response(X, Z), k=k, neighbourhood=neighbourhood, candidates=candidates)
 
 
-# ------------------------------------------------------------------ kernels
-# One sample at a time, compiled: each sample's competition depends on the
-# weights the previous sample left, so the loop over samples cannot be
-# batched, and in NumPy its per-sample overhead dominates. Neuron grids are
-# C-ordered: neuron (r, c, d) is index (r * cols + c) * depth + d.
-
-
-@njit(cache=True)
-def _scan_rows(X):
-    """(all finite, which rows are all zero) in one pass, without input-sized temporaries."""
-    zero = np.ones(X.shape[0], dtype=np.bool_)
-    for t in range(X.shape[0]):
-        for v in X[t]:
-            if not np.isfinite(v):
-                return False, zero
-            if v != 0.0:
-                zero[t] = False
-    return True, zero
-
-
-@njit(cache=True)
-def first_max(values, candidates):
-    """Index of the largest value among candidates; values equal to 12 decimals go to the lowest index.
-
-    The same as an argmax of ``round(values, 12)``, but rounding only the few
-    values within 1e-12 of the maximum. Returns -1 when there is no candidate.
-    """
-    best = -1
-    top = -np.inf
-    for i in range(values.shape[0]):
-        if candidates[i] and (best < 0 or values[i] > top):
-            best, top = i, values[i]
-    if best <= 0:
-        return best
-    key = np.round(top, _TIE_DECIMALS)
-    low = top - 10.0 ** (-_TIE_DECIMALS)
-    for i in range(best):
-        if candidates[i] and values[i] >= low and np.round(values[i], _TIE_DECIMALS) == key:
-            return i
-    return best
-
-
-@njit(cache=True)
-def spread_row(winner, offsets, grid, firing):
-    """Mark ``winner`` and its in-grid neighbours (``offsets``) in ``firing`` (bool, in place)."""
-    rows, cols, depth = grid[0], grid[1], grid[2]
-    r, c, d = winner // (cols * depth), (winner // depth) % cols, winner % depth
-    for m in range(offsets.shape[0]):
-        rr, cc, dd = r + offsets[m, 0], c + offsets[m, 1], d + offsets[m, 2]
-        if 0 <= rr < rows and 0 <= cc < cols and 0 <= dd < depth:
-            firing[(rr * cols + cc) * depth + dd] = True
-
-
-@njit(cache=True)
-def _compete_row(pre, k, offsets, grid, candidates, firing):
-    """Top-k of ``pre`` among ``candidates`` plus their grid neighbours -> ``firing`` (bool, in place)."""
-    open_ = candidates.copy()
-    for _ in range(k):
-        best = first_max(pre, open_)
-        open_[best] = False
-        spread_row(best, offsets, grid, firing)
-
-
-@njit(cache=True)
-def _firing_kernel(pre, k, offsets, grid, candidates, firing):
-    for t in range(pre.shape[0]):
-        _compete_row(pre[t], k, offsets, grid, candidates[t], firing[t])
-
-
-@njit(cache=True)
-def _learn_row(x, rows, z, has_z, W, T, ages, y, firing, schedule):
-    """Eq. 4.11 / 5.7 for the firing neurons of one sample.
-
-    Neuron i's bottom-up input is ``x[rows[i]]`` (x is (m, d)): one shared row,
-    or one receptive field per neuron, or windows shared by several neurons.
-    """
-    t1, t2, c, r = schedule[0], schedule[1], schedule[2], schedule[3]
-    for i in range(W.shape[0]):
-        if not firing[i]:
-            continue
-        phi = phi_scalar(float(ages[i]), t1, t2, c, r)
-        gain = phi * y[i]
-        W[i] = (1.0 - phi) * W[i] + gain * x[rows[i]]
-        if has_z:
-            T[i] = (1.0 - phi) * T[i] + gain * z
-        ages[i] += 1
-
-
-@njit(cache=True)
-def _learn_kernel(X, rows, Z, has_z, W, T, ages, Y, firing, schedule):
-    for t in range(X.shape[0]):
-        _learn_row(X[t], rows, Z[t], has_z, W, T, ages, Y[t], firing[t], schedule)
-
-
-@njit(cache=True)
-def _row_norms(W, out):
-    for i in range(W.shape[0]):
-        out[i] = np.sqrt(np.dot(W[i], W[i]))
-
-
-@njit(cache=True)
-def _online_kernel(X, rows, Z, has_z, W, T, ages, alpha, k, offsets, grid, candidates, schedule, Y):
-    """The developmental loop: per sample, Eq. 4.10 pre-response -> competition -> Eq. 4.11."""
-    n = W.shape[0]
-    shared = X.shape[1] == 1
-    pre = np.empty(n)
-    firing = np.zeros(n, dtype=np.bool_)
-    w_norm = np.empty(n)
-    t_norm = np.empty(n)
-    x_norm = np.empty(X.shape[1])
-    dots = np.empty(n)
-    top_dots = np.empty(n)
-    _row_norms(W, w_norm)
-    _row_norms(T, t_norm)
-    for t in range(X.shape[0]):
-        x = X[t]
-        _row_norms(x, x_norm)
-        z_norm = np.sqrt(np.dot(Z[t], Z[t])) if has_z else 0.0
-        if shared:
-            dots[:] = W @ x[0]  # one matrix-vector product (BLAS) for a shared input
-        if has_z:
-            top_dots[:] = T @ Z[t]
-        for i in range(n):
-            nx = x_norm[rows[i]]
-            if w_norm[i] == 0.0 or nx == 0.0:
-                pre[i] = 0.0
-            elif shared:
-                pre[i] = (1.0 - alpha) * dots[i] / (w_norm[i] * nx)
-            else:
-                pre[i] = (1.0 - alpha) * np.dot(W[i], x[rows[i]]) / (w_norm[i] * nx)
-            if has_z and t_norm[i] > 0.0 and z_norm > 0.0:
-                pre[i] += alpha * top_dots[i] / (t_norm[i] * z_norm)
-        firing[:] = False
-        _compete_row(pre, k, offsets, grid, candidates[t], firing)
-        for i in range(n):
-            if firing[i]:
-                Y[t, i] = pre[i]
-        _learn_row(x, rows, Z[t], has_z, W, T, ages, Y[t], firing, schedule)
-        for i in range(n):
-            if firing[i]:
-                w_norm[i] = np.sqrt(np.dot(W[i], W[i]))
-                if has_z:
-                    t_norm[i] = np.sqrt(np.dot(T[i], T[i]))
+def gaussian_template(n_inputs: int) -> np.ndarray:
+    """A 2-D Gaussian over a square receptive field of ``n_inputs`` pixels (sigma = side / 4, peak 1), flattened."""
+    side = int(round(np.sqrt(n_inputs)))
+    axis = np.arange(side) - (side - 1) / 2.0
+    sigma = side / 4.0
+    bump = np.exp(-(axis[:, None] ** 2 + axis[None, :] ** 2) / (2.0 * sigma**2))
+    return bump.ravel()
