@@ -1,7 +1,6 @@
 """Tests of cortexdev.io: round trips of every kind of state, and every way a file can be bad."""
 
 import collections
-import dataclasses
 import doctest
 import json
 import math
@@ -16,18 +15,7 @@ from sklearn.base import BaseEstimator
 
 import cortexdev.io
 from cortexdev.io import load, register, save
-
-try:
-    from cortexdev.plasticity import AmnesicSchedule
-except ImportError:  # the plasticity module is written in parallel; stand in for it
-
-    @register
-    @dataclasses.dataclass(frozen=True)
-    class AmnesicSchedule:
-        t1: float = 20
-        t2: float = 200
-        c: float = 2.0
-        r: float = 2000.0
+from cortexdev.plasticity import AmnesicSchedule
 
 
 @register

@@ -173,5 +173,7 @@ def test_figs_2_9_to_2_11_knn_updating_converges_at_least_3x_faster():
     trace = result.topk_trace  # Fig. 2.10: k-NN updating ages a state ~k times per visit
     assert len(trace.q_values) > 3 * len(trace.actions) and trace.visited.sum() == len(trace.actions)
     np.testing.assert_allclose(trace.probabilities.sum(axis=1), 1.0)  # Fig. 2.11a
-    assert np.all((trace.draws >= 0) & (trace.draws < 1))
+    assert len(trace.draws) == len(trace.actions) == len(trace.probabilities) > 0
+    for p, u, action in zip(trace.probabilities, trace.draws, trace.actions):  # Fig. 2.11: u picks its range
+        assert np.sum(np.cumsum(p)[:-1] <= u) == action
     np.testing.assert_array_equal(run(Config(seed=0)).topk_visits, result.topk_visits)

@@ -25,9 +25,9 @@ from numba import njit
 from sklearn.base import BaseEstimator, ClassNamePrefixFeaturesOutMixin, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from cortexdev._checks import is_int
+from cortexdev._checks import check_schedule, is_int
 from cortexdev.io import register
-from cortexdev.plasticity import AmnesicSchedule, learning_rate
+from cortexdev.plasticity import learning_rate
 
 __all__ = ["hebb_update", "oja_update", "CCIPCA"]
 
@@ -151,8 +151,7 @@ class CCIPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
         self.schedule = schedule
 
     def _check_params(self, n_features: int) -> int:
-        if self.schedule is not None and not isinstance(self.schedule, AmnesicSchedule):
-            raise TypeError(f"schedule must be an AmnesicSchedule or None, got {type(self.schedule).__name__}")
+        check_schedule(self.schedule)
         if self.n_components is None:
             return n_features
         k = self.n_components

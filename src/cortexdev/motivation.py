@@ -39,9 +39,9 @@ from typing import Protocol
 
 import numpy as np
 
-from cortexdev._checks import is_int
+from cortexdev._checks import check_schedule, check_unit_interval, is_int
 from cortexdev.io import register
-from cortexdev.plasticity import AmnesicSchedule, learning_rate
+from cortexdev.plasticity import learning_rate
 
 __all__ = [
     "MotivationalSystem",
@@ -97,9 +97,7 @@ class TemperatureSchedule:
 
     def __post_init__(self) -> None:
         for name in ("c1", "c2", "mu", "sigma"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
-                raise ValueError(f"TemperatureSchedule.{name} must be a finite real number, got {value!r}")
+            _finite(getattr(self, name), f"TemperatureSchedule.{name}")
         if self.c1 < 0:
             raise ValueError(f"TemperatureSchedule.c1 must be >= 0, got {self.c1}")
         if not self.c2 > 0:
@@ -354,11 +352,9 @@ class MotivationalSystem:
             value = getattr(self, name)
             if not is_int(value) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
-        if not 0.0 <= _finite(self.discount, "discount") <= 1.0:
-            raise ValueError(f"discount must be in [0, 1], got {self.discount}")
+        check_unit_interval("discount", self.discount)
         _finite(self.initial_value, "initial_value")
-        if self.schedule is not None and not isinstance(self.schedule, AmnesicSchedule):
-            raise TypeError(f"schedule must be an AmnesicSchedule or None, got {type(self.schedule).__name__}")
+        check_schedule(self.schedule)
         if self.temperature is not None and not isinstance(self.temperature, TemperatureSchedule):
             raise TypeError(f"temperature must be a TemperatureSchedule or None, got {type(self.temperature).__name__}")
         if hasattr(self, "q_values_") and self.q_values_.shape[1] != self.n_actions:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, vectorize
 
+from cortexdev._checks import is_int
 from cortexdev.io import register
 
 __all__ = [
@@ -226,13 +227,12 @@ class AmnesicMeanCovariance:
     Examples
     --------
     >>> acc = AmnesicMeanCovariance(2, schedule=AmnesicSchedule.plain())
-    >>> acc.update(np.array([[0.0, 0.0], [2.0, 4.0]]))
-    >>> acc.mean_
+    >>> acc.update(np.array([[0.0, 0.0], [2.0, 4.0]])).mean_
     array([1., 2.])
     """
 
     def __init__(self, n_features: int, schedule: AmnesicSchedule | None = None, covariance: bool = True):
-        if isinstance(n_features, bool) or not isinstance(n_features, (int, np.integer)) or n_features < 1:
+        if not is_int(n_features) or n_features < 1:
             raise ValueError(f"n_features must be a positive integer, got {n_features!r}")
         self.n_features = int(n_features)
         self.schedule = schedule

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from cortexdev._checks import is_int
+
 # Fixed split of the background photographs. Each side mixes scenes (camera,
 # china | flower, coins) with textures (grass, brick | gravel) and astronomy
 # or microscopy (moon, retina, immunohistochemistry | hubble_deep_field).
@@ -253,7 +255,7 @@ def paper_objects(size: int = 21, *, with_masks: bool = False):
     """
     from skimage.transform import resize
 
-    if isinstance(size, (bool, np.bool_)) or not isinstance(size, (int, np.integer)):
+    if not is_int(size):
         raise TypeError(f"size must be an int, got {type(size).__name__}")
     if size < 1:
         raise ValueError(f"size must be a positive number of pixels, got {size}")
@@ -315,11 +317,11 @@ def sample_patches(images: Sequence[np.ndarray], n: int, size: int, *, rng) -> n
     if len(images) == 0:
         raise ValueError("images must hold at least one image, got an empty sequence")
     for name, value in (("n", n), ("size", size)):
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        if not is_int(value):
             raise TypeError(f"{name} must be an int, got {type(value).__name__}")
         if value < 1:
             raise ValueError(f"{name} must be at least 1, got {value}")
-    if isinstance(rng, (bool, np.bool_)) or not isinstance(rng, (np.random.Generator, int, np.integer)):
+    if not (isinstance(rng, np.random.Generator) or is_int(rng)):
         raise TypeError(f"rng must be a numpy.random.Generator or an int seed, got {type(rng).__name__}")
     arrays = []
     for k, image in enumerate(images):

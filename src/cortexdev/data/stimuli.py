@@ -6,6 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from cortexdev._checks import is_int
+
 __all__ = ["where_what_stimuli", "fashion_objects"]
 
 
@@ -80,7 +82,7 @@ def where_what_stimuli(
         if len(mask_stacks) != len(stacks) or any(m.shape != o.shape for m, o in zip(mask_stacks, stacks)):
             raise ValueError("masks must match objects entry by entry, shape for shape")
     s = stacks[0].shape[1]
-    if isinstance(input_size, bool) or not isinstance(input_size, (int, np.integer)) or input_size < s:
+    if not is_int(input_size) or input_size < s:
         raise ValueError(f"input_size must be an integer >= the object size {s}, got {input_size!r}")
     if len(backgrounds) == 0:
         raise ValueError("backgrounds must hold at least one image")
@@ -94,7 +96,7 @@ def where_what_stimuli(
         pairs = np.stack(np.meshgrid(np.arange(n_types), np.arange(n_pos * n_pos), indexing="ij"), -1).reshape(-1, 2)
         pairs = pairs[rng.permutation(len(pairs))]
     else:
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        if not is_int(n) or n < 1:
             raise ValueError(f"n must be a positive integer or None, got {n!r}")
         pairs = np.column_stack([rng.integers(n_types, size=n), rng.integers(n_pos * n_pos, size=n)])
     types = pairs[:, 0].astype(np.int64)

@@ -35,9 +35,9 @@ else saved).
 (``covert_epochs`` times), then through the overt level with e from the covert behaviour *as learned*
 (:meth:`attend`, the largest-Q types), not from the exploratory actions taken
 while learning: in Fig. 2.12 the teacher supervises the heading on the edge
-points the covert module provides, and teaching it on exploration noise (44 %
-of the types right in a first pass, against about 80 % after it) would give
-it inputs it never meets when driving. Covert learning never reads the
+points the covert module provides, and teaching it on exploration noise
+would give it inputs it never meets when driving (docs/design-notes.md,
+"Navigation agent"). Covert learning never reads the
 heading tree, so two agents can share a covert level (``copy.deepcopy``
 after :meth:`learn_covert`, then :meth:`learn_overt` on each).
 
@@ -55,12 +55,11 @@ import numbers
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from cortexdev._checks import is_int
+from cortexdev._checks import check_unit_interval, is_int
 from cortexdev.io import register
 from cortexdev.motivation import MotivationalSystem, TemperatureSchedule
 from cortexdev.navigation.road import (
     FRAME_SHAPE,
-    N_TYPES,
     PATH_POINTS,
     VIEW_ROWS,
     WINDOW_ORIGINS,
@@ -75,7 +74,7 @@ __all__ = ["ATTEND_NEIGHBORS", "BOUNDARY_TYPES", "COVERT_EPOCHS", "HEADING_TREES
 HEADING_TREES = {"lbihdr": LBIHDRRegressor, "ihdr": IHDRRegressor}
 """The seventh tree's kinds."""
 ATTEND_NEIGHBORS = 40
-"""Default nearest states whose boundary types a window reads (chosen on seed-1 recordings: docs/benchmarks.md)."""
+"""Default nearest states whose boundary types a window reads (chosen on seed-1 recordings: docs/design-notes.md#attend_neighbors)."""
 BOUNDARY_TYPES = 10
 """Default boundary types per window (the dissertation: 5; chosen with ATTEND_NEIGHBORS)."""
 COVERT_EPOCHS = 5
@@ -114,9 +113,8 @@ class NavigationAgent(BaseEstimator):
     n_types : int, default ``BOUNDARY_TYPES`` (10)
         Boundary types (internal actions) per window: the window's 80 columns
         cut into this many equal ranges. The dissertation has five (a1..a5,
-        16 px each); ten 8-px ranges are learned less often right (about
-        90 % of held-out windows against 96 %), but the heading read from
-        them is better (see docs/benchmarks.md). The teacher's types must be
+        16 px each); ten 8-px ranges are learned less often right, but the
+        heading read from them is better (docs/design-notes.md#n_types). The teacher's types must be
         given for this many ranges (``road.boundary_types(edge_x, n_types)``).
     n_neighbors : int, default 5
         k of each prototype updating queue: the retrieved states a reward
@@ -131,10 +129,8 @@ class NavigationAgent(BaseEstimator):
         (steps 1-6) before the overt level learns. A window's state gets its
         Q-values from the rewards of the few windows whose queues it joins
         (4 updates in one pass, median); like the repeated images of
-        Figs. 2.9-2.10 it needs more visits to converge. With five types, on
-        recorded tracks held out, the largest-Q type is right for about 85 %
-        of windows after one pass and 95 % after three (1-NN with the true
-        types: 97 %).
+        Figs. 2.9-2.10 it needs more visits to converge
+        (docs/design-notes.md#covert_epochs).
     heading_tree : {"lbihdr", "ihdr"}, default "lbihdr"
         The seventh tree.
     heading_merge_threshold : float, default 0.0
@@ -386,10 +382,8 @@ class NavigationAgent(BaseEstimator):
                              f"{type(self.heading_).__name__}")
         if self.temperature is not None and not isinstance(self.temperature, TemperatureSchedule):
             raise TypeError(f"temperature must be a TemperatureSchedule or None, got {type(self.temperature).__name__}")
-        if isinstance(self.discount, bool) or not isinstance(self.discount, numbers.Real) or not 0 <= self.discount <= 1:
-            raise ValueError(f"discount must be in [0, 1], got {self.discount!r}")
-        if self.random_state is not None and (isinstance(self.random_state, bool)
-                                              or not isinstance(self.random_state, numbers.Integral)):
+        check_unit_interval("discount", self.discount)
+        if self.random_state is not None and not is_int(self.random_state):
             raise TypeError(f"random_state must be an int or None, got {type(self.random_state).__name__}")
 
     def _check_fitted(self, attribute: str) -> None:

@@ -16,6 +16,7 @@ import os
 
 import numpy as np
 
+from cortexdev._checks import is_int
 from cortexdev.navigation import road
 
 __all__ = ["ENV_ID", "RoadEnv"]
@@ -54,7 +55,7 @@ class RoadEnv(gym.Env):
                  lap_complete_percent: float = 0.95):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1:
+        if not is_int(max_episode_steps) or max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
         self.render_mode = render_mode
         self.max_episode_steps = max_episode_steps

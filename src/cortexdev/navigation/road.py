@@ -39,6 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cortexdev._checks import is_int
+
 __all__ = [
     "FRAME_SHAPE",
     "SKIP_FRAMES",
@@ -127,7 +129,7 @@ def boundary_types(edge_x, n_types: int = N_TYPES) -> np.ndarray:
     The window's width is cut into ``n_types`` equal ranges; an edge left of
     the window is the first type, right of it the last.
     """
-    if isinstance(n_types, bool) or not isinstance(n_types, (int, np.integer)) or n_types < 2:
+    if not is_int(n_types) or n_types < 2:
         raise ValueError(f"n_types must be an int >= 2, got {n_types!r}")
     edge_x = np.asarray(edge_x, dtype=np.float64)
     x0 = np.array([x for x, _ in WINDOW_ORIGINS], dtype=np.float64)

@@ -24,10 +24,11 @@ under the radar; camera frame x to the right, y down, z along the optical axis.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
+
+from cortexdev._checks import check_numeric, is_int
 
 __all__ = [
     "MAX_AHEAD",
@@ -58,10 +59,7 @@ GREY = 0.5
 
 
 def _points(points, name: str = "points") -> np.ndarray:
-    array = np.asarray(points)
-    if array.dtype == object or not np.issubdtype(array.dtype, np.number):
-        raise TypeError(f"{name} must be numeric, got dtype {array.dtype}")
-    array = np.atleast_2d(array.astype(np.float64, copy=False))
+    array = np.atleast_2d(check_numeric(name, points).astype(np.float64, copy=False))
     if array.ndim != 2 or array.shape[1] != 3:
         raise ValueError(f"{name} must have shape (n, 3) (x right, y up, z ahead, metres), got {np.shape(points)}")
     if not np.all(np.isfinite(array)):
@@ -104,7 +102,7 @@ class PinholeCamera:
     def __post_init__(self) -> None:
         if len(self.focal_length) != 2 or not all(f > 0 for f in self.focal_length):
             raise ValueError(f"focal_length must be two positive numbers, got {self.focal_length!r}")
-        if len(self.image_shape) != 2 or not all(isinstance(s, numbers.Integral) and s > 0 for s in self.image_shape):
+        if len(self.image_shape) != 2 or not all(is_int(s) and s > 0 for s in self.image_shape):
             raise ValueError(f"image_shape must be two positive integers (rows, cols), got {self.image_shape!r}")
         R = np.asarray(self.rotation, dtype=np.float64)
         if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9):

@@ -23,12 +23,11 @@ other-object windows in 10 environments): about 1 330 windows, 70 : 30, of
 objects" (trousers and dresses: tall, narrow items, as pedestrians and posts are). :data:`TEN_CLASSES` is the
 ten Fashion-MNIST classes, for adding classes.
 
-The default "other object" set was chosen *after* a pilot in which, with the
-seven garment and bag classes as "other object" (and 0.2 s between frames),
-the pathway lost to 1-NN (73.0 % against 74.1 %). Both sets are kept as named
-options in :data:`CLASS_SETS` ("narrow", the default; "garments", the pilot's),
-with "ten" for the ten Fashion-MNIST classes, so that a result can be checked
-on the set it was not chosen on.
+The default "other object" set was chosen after a pilot on the seven garment
+and bag classes; both sets are named options in :data:`CLASS_SETS` ("narrow",
+the default; "garments", the pilot's; "ten"), so that a result can be checked
+on the set it was not chosen on (docs/design-notes.md, "Sensorimotor pathway:
+the class set and the pilot").
 """
 
 from __future__ import annotations
@@ -47,7 +46,7 @@ TWO_CLASSES = (("vehicle", (5, 7, 9)), ("other object", (1, 3)))
 """(name, Fashion-MNIST labels) of the default two classes."""
 GARMENT_CLASSES = (("vehicle", (5, 7, 9)), ("other object", (0, 1, 2, 3, 4, 6, 8)))
 """The pilot's two classes: footwear against all seven garment and bag classes (T-shirt, trouser,
-pullover, dress, coat, shirt, bag). The default :data:`TWO_CLASSES` was chosen after this pilot."""
+pullover, dress, coat, shirt, bag)."""
 TEN_CLASSES = tuple((name, (label,)) for label, name in enumerate(FASHION_MNIST_CLASSES))
 """The ten Fashion-MNIST classes, one each."""
 CLASS_SETS = {
@@ -56,7 +55,7 @@ CLASS_SETS = {
     "ten": (TEN_CLASSES, None),
 }
 """Named class sets: (classes, class_fractions). "narrow" is the default (footwear against trousers
-and dresses), chosen after a pilot on "garments"; "ten" is the ten Fashion-MNIST classes, uniform."""
+and dresses), "garments" the pilot's, "ten" the ten Fashion-MNIST classes, uniform."""
 
 
 @dataclass(frozen=True)

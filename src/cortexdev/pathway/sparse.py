@@ -27,7 +27,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from sklearn.base import BaseEstimator, TransformerMixin
 
-from cortexdev._checks import is_int
+from cortexdev._checks import check_numeric, is_int
 from cortexdev.io import register
 from cortexdev.pathway.filters import FilterBank, develop_filters
 
@@ -123,9 +123,7 @@ class SparseCoder(TransformerMixin, BaseEstimator):
         return self
 
     def _check_windows(self, X) -> np.ndarray:
-        X = np.asarray(X)
-        if X.dtype == object or not (np.issubdtype(X.dtype, np.number) or X.dtype == bool):
-            raise TypeError(f"windows must be numeric, got dtype {X.dtype}")
+        X = check_numeric("windows", X)
         s = self.window_size
         if X.ndim == 2 and X.shape[1] == s * s:
             X = X.reshape(len(X), s, s)

@@ -16,7 +16,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin, RegressorMixin
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from cortexdev._checks import is_int
+from cortexdev._checks import is_int, unchanged_on_error
 from cortexdev.io import register
 from cortexdev.tree.statistics import check_tree_params
 from cortexdev.tree.tree import HDRTree
@@ -82,16 +82,11 @@ class _HDRBase(BaseEstimator):
 
     def _learn(self, X, y, targets) -> "_HDRBase":
         """Validate everything, then learn; on any error the estimator is left as it was."""
-        before = dict(self.__dict__)
-        try:
+        with unchanged_on_error(self):
             self._check_params()
             first = not hasattr(self, "tree_")
             X, y = validate_data(self, X, y, reset=first, dtype=np.float64, **self._y_checks())
             Y = targets(y, first)
-        except Exception:
-            self.__dict__.clear()
-            self.__dict__.update(before)
-            raise
         if first:
             seed = int(np.random.default_rng(self.random_state).integers(2**63 - 1))
             self.tree_ = HDRTree(

@@ -49,7 +49,7 @@ import numbers
 import numpy as np
 from numba import njit
 
-from cortexdev._checks import is_int
+from cortexdev._checks import check_schedule, is_int
 from cortexdev.io import register
 from cortexdev.plasticity import DEFAULT_SCHEDULE, AmnesicSchedule, phi_scalar
 
@@ -333,5 +333,4 @@ def check_tree_params(n_clusters, capacity, merge_threshold, euclidean_samples, 
             raise ValueError(f"{name} must be finite and >= 0, got {value}")
     if euclidean_samples <= 0:
         raise ValueError(f"euclidean_samples must be > 0, got {euclidean_samples}")
-    if schedule is not None and not isinstance(schedule, AmnesicSchedule):
-        raise TypeError(f"schedule must be an AmnesicSchedule or None, got {type(schedule).__name__}")
+    check_schedule(schedule)
