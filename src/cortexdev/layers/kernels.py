@@ -94,7 +94,7 @@ def refresh_norms(W, firing, out):
             out[i] = np.sqrt(np.dot(W[i], W[i]))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cosine(dot, w_norm, x_norm):
     """dot / (|w| |x|), and 0 when either vector is zero (never NaN)."""
     if w_norm == 0.0 or x_norm == 0.0:
@@ -102,7 +102,7 @@ def cosine(dot, w_norm, x_norm):
     return dot / (w_norm * x_norm)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mix_value(bottom, top, alpha):
     """Eq. 4.10 inside g: (1 - alpha) bottom-up cosine + alpha top-down cosine."""
     return (1.0 - alpha) * bottom + alpha * top
@@ -149,11 +149,13 @@ def sparse_cosine(W, w_norm, y, out):
     nz = np.flatnonzero(y)
     y_norm = np.sqrt(np.dot(y, y))
     for i in range(W.shape[0]):
-        s = 0.0
-        if w_norm[i] != 0.0 and y_norm != 0.0:
+        if w_norm[i] == 0.0 or y_norm == 0.0:
+            out[i] = 0.0
+        else:
+            s = 0.0
             for j in nz:
                 s += W[i, j] * y[j]
-        out[i] = cosine(s, w_norm[i], y_norm)
+            out[i] = s / (w_norm[i] * y_norm)  # cosine(s, w_norm[i], y_norm), without its second test
 
 
 @njit(cache=True)

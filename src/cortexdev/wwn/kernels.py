@@ -48,6 +48,32 @@ class Wiring(NamedTuple):
     pp_gain: float
     offsets: np.ndarray
     """(M, 3) grid offsets of the neighbourhood phase."""
+    winner_only: np.ndarray
+    """(1, 3) zero offset: the winner alone, after the phase."""
+
+
+class Scratch(NamedTuple):
+    """One area's work arrays, allocated once per call and reused by every step."""
+
+    bottom: np.ndarray
+    top: np.ndarray
+    mixed: np.ndarray
+    post: np.ndarray
+    everyone: np.ndarray
+    """(n,) bool, all True: no neuron is excluded."""
+    firing: np.ndarray
+    gated: np.ndarray
+    rows: np.ndarray
+    """(n,) int64: the input row each neuron reads."""
+    motor: np.ndarray
+    """(m,) the imposed motor, one-hot, for the top-down update."""
+
+
+@njit(cache=True)
+def scratch(area, rows):
+    n = area.bottom_up.shape[0]
+    return Scratch(np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.ones(n, dtype=np.bool_),
+                   np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), rows, np.zeros(area.top_down.shape[1]))
 
 
 class Traces(NamedTuple):
@@ -90,7 +116,7 @@ def windows_of(image, size, center, normalize, out):
                     out[p, k] = (out[p, k] - mean) * scale
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, inline="always")
 def _window_moments(image, r, c, size, center):
     """The mean (0 without centring) and the centred norm of the window at (r, c)."""
     total = 0.0
@@ -105,7 +131,7 @@ def _window_moments(image, r, c, size, center):
     return mean, np.sqrt(max(squares - k * mean * mean, 0.0))
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, inline="always")
 def _window_cosine(image, w, w_norm, r, c, size, mean, x_norm):
     """Eq. 5.2 for one neuron: cos(w, x - mean), x the window at (r, c), read in place.
 
@@ -124,7 +150,7 @@ def _window_cosine(image, w, w_norm, r, c, size, mean, x_norm):
     return (dot - mean * w_sum) / (w_norm * x_norm)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def v2_bottom_up(images, W, w_norm, size, depth, center, out):
     """V2-L4 pre-responses (Eq. 5.2) of images, (N, n_v2), one image at a time: what training computes.
 
@@ -142,7 +168,7 @@ def v2_bottom_up(images, W, w_norm, size, depth, center, out):
                     out[t, i] = _window_cosine(image, W[i], w_norm[i], r, c, size, mean, x_norm)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _refresh_v2_bottom_up(image, W, w_norm, size, depth, center, firing, b4):
     """Eq. 5.2 again for the firing neurons of V2, after they learned."""
     n_pos = image.shape[0] - size + 1
@@ -186,7 +212,7 @@ def window_stats(images, size, center, mean, norm):
 
 
 # ------------------------------------------------------------- area steps
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def compete(area, bottom, top, separate, candidates, out):
     """An area's pre-response (``out``, Eq. 4.10 or Eq. 5.4-5.5 literal) and its top-1 winner among candidates."""
     if separate:
@@ -242,23 +268,22 @@ def _cut_column(area, j):
 
 
 @njit(cache=True)
-def _v2_winner(v2, pp, it, b4, b23, post, pulvinar, cls, wiring, now, last_fired):
+def _v2_winner(v2, pp, it, b4, work, it_work, pulvinar, cls, wiring, now, last_fired):
     """V2's winner in training: inside the pulvinar window (type gate), or the global top-1; then recruitment."""
-    n2 = b4.shape[0]
     if wiring.pulvinar_winner == WINDOW_WINNER:
-        mixed = np.empty(n2)
-        kernels.mix(b4, b23, v2.alpha, mixed)
+        mixed = work.mixed
+        kernels.mix(b4, work.top, v2.alpha, mixed)
         kernels.nonlinearity(mixed, v2.g_slope, v2.g_centre)
         winner = kernels.first_max(mixed, pulvinar)
         if wiring.type_gate > 0.0:
-            it_top = np.empty(it.bottom_up.shape[0])
+            it_top, own = it_work.top, it_work.mixed  # IT's work arrays are free until IT's step
             kernels.one_hot_cosine(it.top_down, it.top_norms, cls, it_top)
-            own, gated = np.empty(it_top.shape[0]), np.zeros(n2, dtype=np.bool_)
             npp = pp.bottom_up.shape[0]
-            if type_gate_candidates(v2.top_down, v2.ages, npp, it_top, it.ages, pulvinar, wiring.type_gate, own, gated):
-                winner = kernels.first_max(mixed, gated)
+            if type_gate_candidates(v2.top_down, v2.ages, npp, it_top, it.ages, pulvinar, wiring.type_gate, own,
+                                    work.gated):
+                winner = kernels.first_max(mixed, work.gated)
     else:
-        winner = kernels.first_max(post, np.ones(n2, dtype=np.bool_))
+        winner = kernels.first_max(work.post, work.everyone)
     if now >= wiring.hood_samples:
         winner, recruited = kernels.recruit_idle(
             winner, b4, wiring.recruit_below, pulvinar, last_fired, now, wiring.idle_samples
@@ -271,25 +296,23 @@ def _v2_winner(v2, pp, it, b4, b23, post, pulvinar, cls, wiring, now, last_fired
 
 
 @njit(cache=True)
-def v2_step(v2, pp, it, image, windows, z2, b4, pulvinar, cls, wiring, now, traces, flat, y2):
+def v2_step(v2, pp, it, image, windows, z2, b4, pulvinar, cls, wiring, now, traces, flat, y2, work, it_work):
     """V2 in one training iteration (Eq. 5.1-5.7): compete under the pulvinar, learn, send the winner on.
 
     On return ``y2`` holds the top-1 response alone (Eq. 5.6), ``b4`` the
     firing neurons' new bottom-up cosines; returns the winner.
     """
     n2 = b4.shape[0]
-    b23, mixed, post = np.empty(n2), np.empty(n2), np.empty(n2)
-    kernels.sparse_cosine(v2.top_down, v2.top_norms, z2, b23)
-    compete(v2, b4, b23, wiring.separate, np.ones(n2, dtype=np.bool_), mixed)
+    post, firing = work.post, work.firing
+    kernels.sparse_cosine(v2.top_down, v2.top_norms, z2, work.top)
+    compete(v2, b4, work.top, wiring.separate, work.everyone, post)
     for i in range(n2):
-        post[i] = (1.0 - wiring.gamma_v2) * mixed[i] + (wiring.gamma_v2 if pulvinar[i] else 0.0)
-    winner = _v2_winner(v2, pp, it, b4, b23, post, pulvinar, cls, wiring, now, traces.v2_last_fired)
+        post[i] = (1.0 - wiring.gamma_v2) * post[i] + (wiring.gamma_v2 if pulvinar[i] else 0.0)
+    winner = _v2_winner(v2, pp, it, b4, work, it_work, pulvinar, cls, wiring, now, traces.v2_last_fired)
     # Lateral excitation: neighbours learn with the winner (§5.7.1) ...
-    hood = now < wiring.hood_samples
-    firing = np.zeros(n2, dtype=np.bool_)
-    kernels.fire_winner(winner, post, wiring.offsets if hood else np.zeros((1, 3), dtype=np.int64), v2.grid, firing, y2)
-    rows = np.arange(n2) // v2.grid[2]
-    kernels.hebbian_update(v2, windows, rows, z2, True, y2, firing)
+    offsets = wiring.offsets if now < wiring.hood_samples else wiring.winner_only
+    kernels.fire_winner(winner, post, offsets, v2.grid, firing, y2)
+    kernels.hebbian_update(v2, windows, work.rows, z2, True, y2, firing)
     _refresh_v2_bottom_up(image, v2.bottom_up, v2.bottom_norms, wiring.object_size, v2.grid[2], wiring.center, firing, b4)
     for i in range(n2):
         if firing[i]:
@@ -303,7 +326,7 @@ def v2_step(v2, pp, it, image, windows, z2, b4, pulvinar, cls, wiring, now, trac
 
 
 @njit(cache=True)
-def premotor_step(area, y2, index, separate, recruit_below, offsets, crs, counts, flat, y):
+def premotor_step(area, y2, index, separate, recruit_below, offsets, crs, counts, flat, y, work):
     """PP or IT in one training iteration: bottom-up from V2, top-down from the imposed motor neuron ``index``.
 
     Compete (recruiting an unfired neuron when the winner does not stand for
@@ -311,16 +334,15 @@ def premotor_step(area, y2, index, separate, recruit_below, offsets, crs, counts
     (Eq. 5.7); ``y`` receives the response.
     """
     n = area.bottom_up.shape[0]
-    bottom, top, post = np.empty(n), np.empty(n), np.empty(n)
-    kernels.sparse_cosine(area.bottom_up, area.bottom_norms, y2, bottom)
+    top, post, firing, motor = work.top, work.post, work.firing, work.motor
+    kernels.sparse_cosine(area.bottom_up, area.bottom_norms, y2, work.bottom)
     kernels.one_hot_cosine(area.top_down, area.top_norms, index, top)
-    winner = compete(area, bottom, top, separate, np.ones(n, dtype=np.bool_), post)
+    winner = compete(area, work.bottom, top, separate, work.everyone, post)
     winner = kernels.recruit_unfired(winner, top, post, area.ages, recruit_below)
-    firing = np.zeros(n, dtype=np.bool_)
     kernels.fire_winner(winner, post, offsets, area.grid, firing, y)
-    motor = np.zeros(area.top_down.shape[1])
+    motor[:] = 0.0
     motor[index] = 1.0
-    kernels.hebbian_update(area, y2.reshape(1, -1), np.zeros(n, dtype=np.int64), motor, True, y, firing)
+    kernels.hebbian_update(area, y2.reshape(1, -1), work.rows, motor, True, y, firing)
     for j in range(n):
         if firing[j]:
             crs[j] += y[j] * flat
@@ -328,12 +350,13 @@ def premotor_step(area, y2, index, separate, recruit_below, offsets, crs, counts
 
 
 @njit(cache=True)
-def motor_step(area, y_premotor, index):
+def motor_step(area, y_premotor, index, work):
     """PM or TM in training: the teacher imposes neuron ``index`` (y = 1), which learns the pre-motor response."""
-    n = area.bottom_up.shape[0]
-    y, firing = np.zeros(n), np.zeros(n, dtype=np.bool_)
+    y, firing = work.post, work.firing
+    y[:] = 0.0
+    firing[:] = False
     y[index], firing[index] = 1.0, True
-    kernels.hebbian_update(area, y_premotor.reshape(1, -1), np.zeros(n, dtype=np.int64), np.zeros(0), False, y, firing)
+    kernels.hebbian_update(area, y_premotor.reshape(1, -1), work.rows, work.motor, False, y, firing)
 
 
 # ------------------------------------------------------------------ loops
@@ -349,8 +372,9 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
     n2, npp, nit = v2.bottom_up.shape[0], pp.bottom_up.shape[0], it.bottom_up.shape[0]
     depth, n_pos = v2.grid[2], v2.grid[1]
     size = wiring.object_size
-    single = np.zeros((1, 3), dtype=np.int64)
     windows = np.empty((n_pos * n_pos, size * size))
+    work = [scratch(area, np.zeros(area.bottom_up.shape[0], dtype=np.int64)) for area in areas]
+    work[0] = scratch(v2, np.arange(n2) // depth)
     b4 = np.empty((1, n2))
     y2, yp, yi = np.zeros(n2), np.zeros(npp), np.zeros(nit)
     z2 = np.zeros(npp + nit)
@@ -360,7 +384,7 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
         pr, pc, cls = positions[s, 0], positions[s, 1], types[s]
         position = pr * n_pos + pc
         hood = now < wiring.hood_samples
-        premotor_offsets = wiring.offsets if hood and wiring.hood_all_layers else single
+        premotor_offsets = wiring.offsets if hood and wiring.hood_all_layers else wiring.winner_only
         windows_of(images[s], size, wiring.center, wiring.normalize, windows)
         v2_bottom_up(images[s : s + 1], v2.bottom_up, v2.bottom_norms, size, depth, wiring.center, b4)
         for i in range(n2):
@@ -369,21 +393,20 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
         z2[:] = 0.0
         flat = stimuli[s].ravel()
         for _ in range(wiring.n_iterations):
-            v2_step(v2, pp, it, images[s], windows, z2, b4[0], pulvinar, cls, wiring, now, traces, flat, y2)
+            v2_step(v2, pp, it, images[s], windows, z2, b4[0], pulvinar, cls, wiring, now, traces, flat, y2, work[0], work[2])
             premotor_step(pp, y2, position, wiring.separate, wiring.premotor_recruit_below, premotor_offsets,
-                          traces.pp_crs, traces.pp_class_counts, flat, yp)
+                          traces.pp_crs, traces.pp_class_counts, flat, yp, work[1])
             premotor_step(it, y2, cls, wiring.separate, wiring.premotor_recruit_below, premotor_offsets,
-                          traces.it_crs, traces.it_class_counts, flat, yi)
-            motor_step(pm, yp, position)
-            motor_step(tm, yi, cls)
+                          traces.it_crs, traces.it_class_counts, flat, yi, work[2])
+            motor_step(pm, yp, position, work[3])
+            motor_step(tm, yi, cls, work[4])
             z2[:npp] = wiring.pp_gain * yp
             z2[npp:] = yi
 
 
-@njit(cache=True)
-def _respond_top1(area, bottom, top, separate, candidates, y):
+@njit(cache=True, inline="always")
+def _respond_top1(area, bottom, top, separate, candidates, y, post):
     """An area at test time: compete, and only the winner responds (no learning); returns the winner."""
-    post = np.empty(bottom.shape[0])
     winner = compete(area, bottom, top, separate, candidates, post)
     y[:] = 0.0
     y[winner] = post[winner]
@@ -401,6 +424,7 @@ def predict(bottom_up, given_positions, given_types, areas, candidates, wiring, 
     v2, pp, it, pm, tm = areas
     n2, npp, nit = v2.bottom_up.shape[0], pp.bottom_up.shape[0], it.bottom_up.shape[0]
     b23, bp, bi = np.empty(n2), np.empty(npp), np.empty(nit)
+    post2, postp, posti = np.empty(n2), np.empty(npp), np.empty(nit)
     tp, ti = np.zeros(npp), np.zeros(nit)
     y2, yp, yi = np.zeros(n2), np.zeros(npp), np.zeros(nit)
     pm_pre, tm_pre = np.empty(pm.bottom_up.shape[0]), np.empty(tm.bottom_up.shape[0])
@@ -416,11 +440,11 @@ def predict(bottom_up, given_positions, given_types, areas, candidates, wiring, 
         w2 = 0
         for _ in range(wiring.n_iterations):
             kernels.sparse_cosine(v2.top_down, v2.top_norms, z2, b23)
-            w2 = _respond_top1(v2, bottom_up[s], b23, wiring.separate, candidates[0], y2)
+            w2 = _respond_top1(v2, bottom_up[s], b23, wiring.separate, candidates[0], y2, post2)
             kernels.sparse_cosine(pp.bottom_up, pp.bottom_norms, y2, bp)
-            _respond_top1(pp, bp, tp, wiring.separate, candidates[1], yp)
+            _respond_top1(pp, bp, tp, wiring.separate, candidates[1], yp, postp)
             kernels.sparse_cosine(it.bottom_up, it.bottom_norms, y2, bi)
-            _respond_top1(it, bi, ti, wiring.separate, candidates[2], yi)
+            _respond_top1(it, bi, ti, wiring.separate, candidates[2], yi, posti)
             z2[:npp] = wiring.pp_gain * yp
             z2[npp:] = yi
         kernels.sparse_cosine(pm.bottom_up, pm.bottom_norms, yp, pm_pre)

@@ -404,6 +404,7 @@ class WhereWhatNetwork(BaseEstimator):
             idle_samples=one_epoch if self.idle_samples is None else int(self.idle_samples),
             premotor_recruit_below=float(self.premotor_recruit_below), type_gate=float(self.type_gate),
             pp_gain=self._pp_gain(), offsets=neighbourhood_offsets(self.neighbourhood),
+            winner_only=neighbourhood_offsets(None),
         )
 
     def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
