@@ -5,7 +5,8 @@ import pytest
 from typer.testing import CliRunner
 
 from cortexdev.cli import app
-from cortexdev.experiments.pathway import Config, correlation_diagnostics, correlation_summary, report, run, sequential_folds, shuffled_folds
+from cortexdev.experiments.pathway import Config, correlation_diagnostics, correlation_summary, run
+from cortexdev.experiments.protocol import sequential_folds, shuffled_folds
 from cortexdev.pathway.scenes import CLASS_SETS, GARMENT_CLASSES, TWO_CLASSES, RadarNoise, SceneConfig, class_set_scene, simulate
 
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import json
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 # One BLAS thread: the learners loop over samples and call small BLAS
@@ -24,41 +24,50 @@ app = typer.Typer(
 console = Console()
 
 
-def _progress() -> Progress:
-    return Progress(
+@contextmanager
+def _progress_bar():
+    """Progress bars and the ``progress(done, total, description)`` callback that drives them: one bar a stage."""
+    with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
         TimeRemainingColumn(),
         console=console,
         transient=False,
-    )
+    ) as bar:
+        stages: list = []
+
+        def progress(done: int, total: int | None, description: str) -> None:
+            if done == 0 or not stages:
+                stages.append(bar.add_task(description, total=total))
+            bar.update(stages[-1], completed=done, total=total, description=description)
+
+        yield progress
 
 
-def _run_filters(config, out: Path, title: str) -> None:
-    from cortexdev.experiments import filters as experiment
+def _show(summary, title: str | None = None) -> None:
+    """Print an experiment's :class:`~cortexdev.experiments.summary.Summary`: its table, then its notes."""
+    if summary.rows:
+        table = Table(title=title or summary.title)
+        for i, column in enumerate(summary.columns):
+            table.add_column(column, justify="left" if i == 0 else "right")
+        for row in summary.rows:
+            table.add_row(*row)
+        console.print(table)
+    for line in summary.notes:
+        console.print(line)
 
-    with _progress() as progress:
-        task = progress.add_task("developing V1 filters", total=config.n_samples)
-        result = experiment.run(config, progress=lambda done: progress.update(task, completed=done))
-    paths = experiment.write(result, out)
-    m = result.metrics
-    table = Table(title=title)
-    table.add_column("V1 filter development (§4.5.1)")
-    table.add_column("dissertation", justify="right")
-    table.add_column("this run", justify="right")
-    d = m["dissertation"]
-    table.add_row("neurons", str(d["n_neurons"]), str(config.n_neurons))
-    table.add_row("whitened patches", f"{d['n_samples']:,}", f"{config.n_samples:,}")
-    table.add_row("mature neurons (> t1 updates)", "—", str(m["n_mature"]))
-    table.add_row("neurons kept (oldest)", str(d["n_kept"]), str(m["n_kept"]))
-    for view, label in (("dewhitened", "de-whitened"), ("receptive_field", "receptive field")):
-        s = m["statistics"][view]
-        table.add_row(f"oriented ({label})", "shown, not measured", f"{s['fraction_oriented']:.1%}")
-        table.add_row(f"localised ({label})", "shown, not measured", f"{s['fraction_localised']:.1%}")
-    table.add_row("time", "—", f"{m['seconds']:.1f} s ({m['microseconds_per_sample']:.1f} µs/sample)")
-    console.print(table)
-    console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
+
+def _run(experiment, report, config, out: Path, title: str | None = None, then=None) -> None:
+    """``experiment.run(config)`` under a progress bar (then ``then(result, progress)``), ``report.write`` into
+    ``out``, and ``report.summary`` printed."""
+    with _progress_bar() as progress:
+        result = experiment.run(config, progress=progress)
+        if then is not None:
+            then(result, progress)
+    paths = report.write(result, out)
+    _show(report.summary(result), title)
+    console.print(f"wrote {len(paths)} files to {out}: {', '.join(path.name for path in paths.values())}")
 
 
 @app.command()
@@ -71,53 +80,22 @@ def filters(
     seed: int = typer.Option(0, help="Random seed."),
 ) -> None:
     """Develop V1 orientation-selective filters from natural images (§4.5.1, Fig. 4.5)."""
-    from cortexdev.experiments.filters import Config
+    from cortexdev.experiments import filters as experiment
+    from cortexdev.experiments import filters_report as report
 
-    config = Config(n_samples=n_samples, n_neurons=n_neurons, n_keep=n_keep or None, patch_size=patch_size, seed=seed)
-    _run_filters(config, out, "V1 filters")
+    config = experiment.Config(n_samples=n_samples, n_neurons=n_neurons, n_keep=n_keep or None, patch_size=patch_size, seed=seed)
+    _run(experiment, report, config, out)
 
 
-def _run_wwn(config, out: Path, title: str, variant_epochs: int = 0) -> None:
+def _run_wwn(config, out: Path, title: str | None = None, variant_epochs: int = 0) -> None:
+    """The Where-What experiment, then each literal variant for ``variant_epochs`` epochs (0: none)."""
     from cortexdev.experiments import wwn as experiment
+    from cortexdev.experiments import wwn_report as report
 
-    with _progress() as progress:
-        task = progress.add_task("Where-What Network epochs", total=config.epochs)
+    def variants(result, progress) -> None:
+        result.variants = experiment.run_variants(config, variant_epochs, progress)
 
-        def step(epoch, row):
-            free = row["free"]
-            progress.update(
-                task, completed=epoch,
-                description=f"epoch {epoch}: {free['recognition']:.1%} recognised, {free['position_error_px']:.2f} px",
-            )
-
-        result = experiment.run(config, progress=step)
-        variants = None
-        if variant_epochs:
-            progress.add_task("literal variants", total=None)
-            variants = experiment.run_variants(config, variant_epochs)
-    paths = experiment.write(result, out, variants)
-    m, d = result.metrics, result.metrics["dissertation"]
-    last = m["epochs"][-1]
-    table = Table(title=title)
-    table.add_column(f"Where-What Network (§5.8), {', '.join(m['objects'])}")
-    table.add_column(f"dissertation ({d['epochs']} epochs)", justify="right")
-    table.add_column(f"this run ({last['epoch']} epochs)", justify="right")
-    table.add_row("free viewing: recognition", f"{d['recognition']:.0%}", f"{last['free']['recognition']:.1%}")
-    table.add_row("free viewing: position error", f"{d['position_error_px']} px", f"{last['free']['position_error_px']:.2f} px")
-    table.add_row("position given: recognition", "—", f"{last['position_given']['recognition']:.1%}")
-    table.add_row("type given: position error", "—", f"{last['type_given']['position_error_px']:.2f} px")
-    table.add_row("training speed", "—", f"{m['train_iterations_per_second']:.0f} iterations/s")
-    cnn = m.get("baseline_cnn")
-    if cnn:
-        table.add_row(
-            "peer: two-head CNN, same stimuli", "—",
-            f"{cnn['recognition']:.1%}, {cnn['position_error_px']:.2f} px",
-        )  # fmt: skip
-    if variants:
-        for name, v in variants.items():
-            table.add_row(f"variant: {name} ({v['epoch']} ep.)", "—", f"{v['free']['recognition']:.1%}, {v['free']['position_error_px']:.2f} px")
-    console.print(table)
-    console.print(f"wrote {len(paths)} files to {out} (metrics.json, report.md, figures, network.safetensors)")
+    _run(experiment, report, config, out, title, then=variants if variant_epochs else None)
 
 
 # WhereWhatNetwork parameters that `wwn` and `wwn-validate` both take (None: the network's default).
@@ -152,7 +130,7 @@ def wwn(
 
     network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, network=network)
-    _run_wwn(config, out, "Where-What Network", variants)
+    _run_wwn(config, out, variant_epochs=variants)
 
 
 def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain) -> dict:
@@ -179,30 +157,19 @@ def wwn_validate(
 ) -> None:
     """Where-What model selection on the training photographs: leave one out at a time, never touch the test ones."""
     from cortexdev.experiments.wwn import Config, validate
+    from cortexdev.experiments.wwn_report import validation_summary, write_validation
 
-    network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain)
-    with _progress() as progress:
-        progress.add_task("leave-one-photograph-out folds", total=None)
-        chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]
+    config = Config(epochs=epochs, objects=objects, seed=seed,
+                    network=_network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain))
+    chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]
+    with _progress_bar() as progress:
         try:
-            scores = validate(Config(epochs=epochs, objects=objects, seed=seed, network=network), chosen)
+            scores = validate(config, chosen, progress)
         except ValueError as error:
             raise typer.BadParameter(str(error), param_hint="--photographs") from None
-    table = Table(title=f"Where-What Network, leave one training photograph out ({epochs} epochs, {network or 'defaults'})")
-    for column in ("held-out photograph", "free: recognition", "free: error", "position given: recognition", "type given: error"):
-        table.add_column(column, justify="left" if column.startswith("held") else "right")
-    for name, f in {**scores["folds"], "mean": scores["mean"]}.items():
-        table.add_row(
-            name, f"{f['free']['recognition']:.2%}", f"{f['free']['position_error_px']:.3f} px",
-            f"{f['position_given']['recognition']:.2%}", f"{f['type_given']['position_error_px']:.3f} px",
-        )
-    console.print(table)
+    _show(validation_summary(config, scores))
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "validation.json").write_text(
-            json.dumps({"epochs": epochs, "objects": objects, "seed": seed, "network": network, **scores}, indent=1)
-        )
-        console.print(f"wrote {out / 'validation.json'}")
+        console.print(f"wrote {write_validation(config, scores, out)}")
 
 
 @app.command()
@@ -229,12 +196,12 @@ def pathway(
     grid: int = typer.Option(15, min=1, help="Side of the layer-2 grid (15: 225 neurons)."),
     folds: int = typer.Option(10, min=2, help="Folds of the cross-validation and the true-disjoint test."),
     class_set: str = typer.Option(
-        "narrow", help="Class set of every evaluation: narrow (default; footwear vs trousers and dresses, chosen after a pilot on garments), garments (footwear vs the seven garment and bag classes), ten (the ten Fashion-MNIST classes)."
+        "narrow", help="Class set of every evaluation: narrow (footwear vs trousers and dresses), garments (footwear vs the seven garment and bag classes), ten (the ten Fashion-MNIST classes)."
     ),
     compare_class_sets: str = typer.Option(
         "garments", help="Comma-separated further class sets on which Table 4.3 is run too (e.g. garments,ten); empty for none."
     ),
-    frame_interval: float = typer.Option(0.5, min=0.01, help="Seconds between the frames of a sequence (the pilot used 0.2)."),
+    frame_interval: float = typer.Option(0.5, min=0.01, help="Seconds between the frames of a sequence."),
     scene_seeds: str = typer.Option(
         "", help="Comma-separated further scene seeds (e.g. 1,2,3): Table 4.3 again on new windows of every class set, mean ± std over seeds; empty for none."
     ),
@@ -244,6 +211,7 @@ def pathway(
     from dataclasses import replace
 
     from cortexdev.experiments import pathway as experiment
+    from cortexdev.experiments import pathway_report as report
     from cortexdev.pathway.scenes import CLASS_SETS
 
     others = tuple(name.strip() for name in compare_class_sets.split(",") if name.strip())
@@ -268,38 +236,7 @@ def pathway(
         continual_sequences_per_environment=continual_sequences,
         seed=seed,
     )
-    n_sets = 1 + len([name for name in others if name != class_set])
-    steps = 14 + 4 * (n_sets - 1) + 4 * n_sets * len([s for s in extra_seeds if s != seed])
-    with _progress() as progress:
-        task = progress.add_task("sensorimotor pathway", total=steps)
-        result = experiment.run(config, progress=lambda step: progress.update(task, advance=1, description=step))
-    paths = experiment.write(result, out)
-    m = result.metrics
-    table = Table(title="In-place sensorimotor pathway, true-disjoint folds (Table 4.3)")
-    for column in ("method", "dissertation (%)", "this run (%)", "train ms", "test ms", "storage"):
-        table.add_column(column, justify="left" if column == "method" else "right")
-    for name, row in m["table_4_3"].items():
-        reference = m["dissertation"]["table_4_3"][name]
-        ref = f"{100 * reference['accuracy_mean']:.1f} ± {100 * reference['accuracy_std']:.1f}"
-        if row.get("status") != "ok":
-            table.add_row(name, ref, row["status"][:60], "", "", "")
-            continue
-        table.add_row(
-            name, ref, f"{100 * row['accuracy_mean']:.1f} ± {100 * row['accuracy_std']:.1f}",
-            f"{row['train_ms']:.3f}", f"{row['test_ms']:.3f}", f"{row['storage']:.0f}",
-        )  # fmt: skip
-    console.print(table)
-    for name, entry in m["class_sets"].items():
-        rows = entry["table_4_3"]
-        console.print(
-            f"class set {name}: "
-            + ", ".join(f"{method} {100 * row['accuracy_mean']:.1f} %" for method, row in rows.items() if row.get("status") == "ok")
-        )
-    console.print(
-        f"top-down on/off {100 * m['top_down']['on']:.1f} / {100 * m['top_down']['off']:.1f} %, "
-        f"sparse coding on/off {100 * m['sparse_coding']['on']:.1f} / {100 * m['sparse_coding']['off']:.1f} %"
-    )
-    console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
+    _run(experiment, report, config, out)
 
 
 @app.command()
@@ -316,37 +253,13 @@ def trees(
 ) -> None:
     """IHDR and LBIHDR trees (§2.4): update times, retrieval vs brute-force K-NN, accuracy beside peers."""
     from cortexdev.experiments import trees as experiment
+    from cortexdev.experiments import trees_report as report
 
     sizes = tuple(s for s in (1000, 3000, 10_000, 30_000, 100_000) if s < max_prototypes) + (max_prototypes,)
     config = experiment.Config(n_timing=n_timing, timing_repeats=timing_repeats, sizes=sizes, n_queries=n_queries,
                                n_test=n_test, two_class_dim=two_class_dim, two_class_train=n_train,
                                n_eval=max(100, n_train // 3), seed=seed)
-    with _progress() as progress:
-        tasks: dict[str, int] = {}
-
-        def report_progress(stage: str, done: int, total: int) -> None:
-            if stage not in tasks:
-                tasks[stage] = progress.add_task(stage, total=total)
-            progress.update(tasks[stage], completed=done)
-
-        result = experiment.run(config, progress=report_progress)
-    paths = experiment.write(result, out)
-    m = result.metrics
-    u, d = m["update_times"], m["dissertation"]
-    table = Table(title="IHDR / LBIHDR trees")
-    table.add_column("measure")
-    table.add_column("dissertation", justify="right")
-    table.add_column("this run", justify="right")
-    table.add_row("update rate (median)", "3-4 Hz", f"{u['update_rate_hz']:.0f} Hz")
-    table.add_row("slowest / median update", "peaks", f"{u['max_over_median']:.1f}x")
-    for row in m["retrieval"]:
-        table.add_row(f"query, {row['n_prototypes']:,} prototypes", f"{d['query_ms']['LBIHDR']} ms",
-                      f"{row['lbihdr_query_ms']:.3f} ms ({row['speedup']:.0f}x brute K-NN)")
-    for task, entry in m["accuracy"].items():
-        scores = ", ".join(f"{name} {row['score']:.3f}" for name, row in entry["methods"].items())
-        table.add_row(f"{task} {entry['metric']}", "—", scores)
-    console.print(table)
-    console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
+    _run(experiment, report, config, out)
 
 
 navigation_app = typer.Typer(help="Vision-based navigation on Gymnasium CarRacing (chapter 2).", no_args_is_help=True)
@@ -362,53 +275,22 @@ def navigation_collect(
     noise: float = typer.Option(0.3, min=0.0, help="Standard deviation of the teacher's steering noise."),
 ) -> None:
     """Record the teacher driver with exploration noise: views and ground truth per track (npz)."""
+    from cortexdev.experiments.navigation_report import collect_summary
     from cortexdev.navigation.collect import Config, collect
 
     config = Config(n_tracks=tracks, n_steps=steps, seed=seed, noise_std=noise)
-    with _progress() as progress:
-        task = progress.add_task("driving", total=tracks * steps)
-        metrics = collect(config, out, progress=lambda done: progress.update(task, completed=done))
-    table = Table(title="navigation collect")
-    for column in ("track", "seed", "frames", "reward", "off-centre RMS (m)"):
-        table.add_column(column, justify="right")
-    for row in metrics["tracks"]:
-        table.add_row(row["file"], str(row["track_seed"]), str(row["frames"]), f"{row['reward']:.1f}",
-                      f"{row['off_centre_m_rms']:.2f}")
-    console.print(table)
-    console.print(f"wrote {metrics['frames']} frames to {out}")
+    with _progress_bar() as progress:
+        progress(0, tracks * steps, "driving")
+        metrics = collect(config, out, progress=lambda done: progress(done, tracks * steps, "driving"))
+    _show(collect_summary(metrics))
+    console.print(f"wrote the recordings to {out}")
 
 
 def _run_navigation(config, out: Path) -> None:
     from cortexdev.experiments import navigation as experiment
+    from cortexdev.experiments import navigation_report as report
 
-    with _progress() as progress:
-        task = progress.add_task("navigation", total=None)
-        result = experiment.run(config, progress=lambda stage: progress.update(task, description=stage))
-    paths = experiment.write(result, out)
-    m = result.metrics
-    if "table_2_1" in m:
-        table = Table(title="Table 2.1 on CarRacing: heading RMS error (°)")
-        for column in ("method", "resubstitution", "1 in 6", "held-out tracks", "test ms/frame"):
-            table.add_column(column, justify="left" if column == "method" else "right")
-        t = m["table_2_1"]
-        for method, row in t["resubstitution"]["methods"].items():
-            if "rms_deg" not in row:
-                table.add_row(method, row["status"][:60], "", "", "")
-                continue
-            table.add_row(method, *(f"{t[p]['methods'][method]['rms_deg']:.2f}" for p in experiment.PROTOCOLS),
-                          f"{row['test_ms_per_frame']:.2f}")
-        console.print(table)
-        console.print("dissertation: IHDR 0.252° / 1.165° / 22.4 ms; LBIHDR 0° / 0.683° / 12.8 ms")
-    if "closed_loop" in m:
-        cl = m["closed_loop"]
-        console.print(f"closed loop on {len(cl['agent']['drives'])} unseen tracks: agent reward "
-                      f"{cl['agent']['mean_reward']:.0f} ({cl['agent']['mean_tiles_fraction']:.1%} tiles), teacher "
-                      f"{cl['teacher']['mean_reward']:.0f} ({cl['teacher']['mean_tiles_fraction']:.1%} tiles)"
-                      + "".join(f", {name} " + (row["status"] if "status" in row else
-                                                 f"{row['mean_reward']:.0f} ({row['mean_tiles_fraction']:.1%} tiles)")
-                                for name, row in cl.get("peers", {}).items())
-                      + (f", literal agent {cl['agent_literal']['mean_reward']:.0f}" if "agent_literal" in cl else ""))
-    console.print(f"wrote {', '.join(str(p) for p in paths.values())}")
+    _run(experiment, report, config, out)
 
 
 _BOUNDARY_TYPES = typer.Option(
@@ -483,10 +365,6 @@ def navigation_drive(
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
                                      heading_neighbors, literal))
     _run_navigation(config, out)
-
-
-def main() -> None:  # pragma: no cover - console entry point
-    app()
 
 
 if __name__ == "__main__":  # pragma: no cover

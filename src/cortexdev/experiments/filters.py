@@ -3,26 +3,23 @@
 The dissertation developed 512 neurons from 1 500 000 whitened 16x16 patches
 of 13 natural images and kept 431 mature ones. Here the photographs are the
 training split of :func:`cortexdev.data.natural_images` (photographs bundled
-with scikit-image and scikit-learn).
+with scikit-image and scikit-learn). Figures, report.md and the command-line
+summary are :mod:`cortexdev.experiments.filters_report`'s.
 """
 
 from __future__ import annotations
 
-import json
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from cortexdev import io
 from cortexdev.data import natural_image_names, natural_images
+from cortexdev.experiments.summary import Progress
 from cortexdev.layers import InPlaceLayer
 from cortexdev.pathway.filters import FilterBank, develop_filters, filter_statistics
-from cortexdev.viz import save_weight_grid
 
-__all__ = ["Config", "Result", "run", "write", "DISSERTATION"]
+__all__ = ["Config", "Result", "run", "DISSERTATION"]
 
 DISSERTATION = {
     "n_neurons": 512,
@@ -51,7 +48,7 @@ class Config:
     min_updates: int = 20
     """Neurons with at most this many updates are immature and dropped (t1 of the schedule)."""
     n_keep: int | None = 431
-    """Keep the oldest this many mature neurons (the dissertation kept 431); None keeps all mature."""
+    """Keep the oldest this many mature neurons (the dissertation's 431); None keeps all mature."""
     split: str = "train"
     """Which natural photographs to draw patches from."""
     seed: int = 0
@@ -60,14 +57,26 @@ class Config:
 
 @dataclass
 class Result:
+    """What :func:`run` returns."""
+
     config: Config
     bank: FilterBank
+    """The kept filters with their whitening (saved as filter_bank.safetensors)."""
     layer: InPlaceLayer
+    """The developed layer, every neuron."""
     metrics: dict = field(default_factory=dict)
+    """The content of metrics.json."""
 
 
-def run(config: Config = Config(), progress: Callable[[int], None] | None = None) -> Result:
-    """Develop the filters and measure orientation selectivity and localisation."""
+def run(config: Config = Config(), progress: Progress | None = None) -> Result:
+    """Develop the filters and measure orientation selectivity and localisation.
+
+    ``progress(done, total, description)`` is called as patches are presented (see
+    :mod:`cortexdev.experiments.summary`).
+    """
+    description = "developing V1 filters"
+    if progress is not None:
+        progress(0, config.n_samples, description)
     images = natural_images(config.split)
     start = time.perf_counter()
     bank, layer = develop_filters(
@@ -80,7 +89,7 @@ def run(config: Config = Config(), progress: Callable[[int], None] | None = None
         min_updates=config.min_updates,
         n_keep=config.n_keep,
         random_state=config.seed,
-        progress=progress,
+        progress=None if progress is None else (lambda done: progress(done, config.n_samples, description)),
     )
     seconds = time.perf_counter() - start
     updates = layer.ages_ - 1
@@ -101,70 +110,3 @@ def run(config: Config = Config(), progress: Callable[[int], None] | None = None
         "dissertation": DISSERTATION,
     }
     return Result(config, bank, layer, metrics)
-
-
-def write(result: Result, out_dir) -> dict[str, Path]:
-    """Write metrics.json, the filter grids (PNG), the filter bank and report.md into ``out_dir``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    m = result.metrics
-    paths = {
-        "metrics": out / "metrics.json",
-        "filters": save_weight_grid(
-            result.bank.pixel_filters(),
-            out / "filters.png",
-            f"{m['n_kept']} de-whitened filters (Eq. 4.4), oldest top-left",
-        ),
-        "receptive_fields": save_weight_grid(
-            result.bank.receptive_fields(),
-            out / "receptive_fields.png",
-            f"{m['n_kept']} pixel-space receptive fields, oldest top-left",
-        ),
-        "bank": out / "filter_bank.safetensors",
-        "report": out / "report.md",
-    }
-    io.save(result.bank, paths["bank"])
-    paths["metrics"].write_text(json.dumps(m, indent=2))
-    paths["report"].write_text(report(m))
-    return paths
-
-
-def report(m: dict) -> str:
-    c, d = m["config"], m["dissertation"]
-    rows = []
-    for view, label in (("dewhitened", "de-whitened feature (Fig. 4.5 view)"), ("receptive_field", "pixel receptive field")):
-        s = m["statistics"][view]
-        rows.append(
-            f"| {label} | {s['fraction_oriented']:.1%} | {s['orientation_index_median']:.2f} "
-            f"(null {s['orientation_index_null_median']:.2f}) | {s['fraction_localised']:.1%} | "
-            f"{s['spread_px_median']:.2f} (null {s['spread_px_null_median']:.2f}) |"
-        )
-    return f"""# V1 filter development (§4.5.1, Fig. 4.5)
-
-| | dissertation | this run |
-|---|---|---|
-| neurons developed | {d['n_neurons']} | {c['n_neurons']} |
-| whitened patches presented | {d['n_samples']:,} | {c['n_samples']:,} |
-| natural images | {d['n_images']} (Helsinki ICA set) | {len(m['images'])} bundled photographs ({', '.join(m['images'])}) |
-| mature neurons (more than {c['min_updates']} updates) | — | {m['n_mature']} |
-| neurons kept (the oldest) | {d['n_kept']} | {m['n_kept']} |
-| time | — | {m['seconds']:.1f} s ({m['microseconds_per_sample']:.1f} µs per sample) |
-
-The dissertation shows the filters (Fig. 4.5) and calls them localised and
-orientation selective; here that is measured. A filter counts as oriented when
-its orientation-selectivity index (orientation energy of its Fourier power)
-exceeds the {m['statistics']['null_percentile']:.0f}th percentile of random filters with the same
-whitening, and as localised when its energy spread is below their
-{100 - m['statistics']['null_percentile']:.0f}th percentile.
-
-| view | oriented | median index (null) | localised | median spread px (null) |
-|---|---|---|---|---|
-{chr(10).join(rows)}
-
-Figures: `filters.png` (de-whitened, Eq. 4.4, ordered by age as Fig. 4.5),
-`receptive_fields.png`. The filter bank is saved in `filter_bank.safetensors`
-(load with `cortexdev.io.load`).
-
-Stand-in data: the dissertation's 13 Helsinki natural images are not bundled
-here; the photographs above are.
-"""

@@ -22,12 +22,16 @@ frame at a time, the whole agent (six window queries + the heading tree).
 Closed loop (``n_drive_tracks`` > 0): the agent trained on all recorded tracks
 drives tracks it never saw, steering ``-gain * heading`` from its heading and
 the teacher's speed control; the teacher (no noise) drives the same tracks.
+
+Per-frame timing is :func:`cortexdev.experiments.protocol.seconds_per_sample`;
+figures, report.md and the command-line summaries are
+:mod:`cortexdev.experiments.navigation_report`'s.
 """
 
 from __future__ import annotations
 
 import copy
-import json
+import itertools
 import tempfile
 import time
 from collections.abc import Callable
@@ -36,11 +40,13 @@ from pathlib import Path
 
 import numpy as np
 
+from cortexdev.experiments.protocol import seconds_per_sample
+from cortexdev.experiments.summary import Progress, no_progress
 from cortexdev.navigation import convergence
 from cortexdev.navigation.agent import ATTEND_NEIGHBORS, BOUNDARY_TYPES, COVERT_EPOCHS, NavigationAgent
 from cortexdev.navigation.road import boundary_types
 
-__all__ = ["Config", "DISSERTATION", "Result", "closed_loop", "run", "write"]
+__all__ = ["Config", "DISSERTATION", "PROTOCOLS", "LITERAL", "Result", "closed_loop", "run", "train_agents"]
 
 DISSERTATION = {
     "table_2_1": {
@@ -114,16 +120,20 @@ class Config:
 
 @dataclass
 class Result:
+    """What :func:`run` returns."""
+
     config: Config
     metrics: dict
+    """The content of metrics.json."""
     agent: NavigationAgent | None
     """The LBIHDR agent trained on every recorded frame."""
     held_out: dict = field(default_factory=dict)
     """Held-out-track headings: ``truth`` and each model's prediction (radians), for the trace plot."""
     convergence: convergence.Result | None = None
+    """The Q-learning convergence runs of Figs. 2.9-2.11, with the table."""
 
 
-def _load(config: Config, progress) -> list[dict]:
+def _load(config: Config, stage: Callable[[str], None]) -> list[dict]:
     from cortexdev.navigation.collect import Config as CollectConfig
     from cortexdev.navigation.collect import collect, load_recording
 
@@ -133,7 +143,7 @@ def _load(config: Config, progress) -> list[dict]:
             raise ValueError(f"{config.recordings} holds {len(files)} tracks, but n_tracks={config.n_tracks}")
         return [load_recording(f) for f in files]
     with tempfile.TemporaryDirectory() as folder:
-        progress(f"recording {config.n_tracks} tracks x {config.n_steps} steps")
+        stage(f"recording {config.n_tracks} tracks x {config.n_steps} steps")
         collect(CollectConfig(n_tracks=config.n_tracks, n_steps=config.n_steps, seed=config.seed,
                               noise_std=config.noise_std, steer_gain=config.steer_gain,
                               target_speed=config.target_speed), Path(folder))
@@ -162,14 +172,6 @@ def _stack(tracks: list[dict], key: str) -> np.ndarray:
 
 def _rms_deg(predicted, truth) -> float:
     return float(np.degrees(np.sqrt(np.mean((np.asarray(predicted) - np.asarray(truth)) ** 2))))
-
-
-def _time_per_frame_ms(predict, views, paths, n: int) -> float:
-    n = min(n, len(views))
-    start = time.perf_counter()
-    for i in range(n):
-        predict(views[i:i + 1], paths[i:i + 1])
-    return 1e3 * (time.perf_counter() - start) / n
 
 
 def _agent_params(config: Config) -> dict:
@@ -209,11 +211,11 @@ def train_agents(train: list[dict], config: Config) -> dict[str, NavigationAgent
     return agents
 
 
-def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, dict, dict[str, NavigationAgent]]:
+def _protocol(tracks, protocol: str, config: Config, stage: Callable[[str], None]) -> tuple[dict, dict, dict[str, NavigationAgent]]:
     train, test = _split(tracks, protocol, config)
     views, paths, headings = (_stack(test, key) for key in ("view", "path", "heading"))
     edges = _stack(test, "edge_x")
-    progress(f"{protocol}: agent on {sum(len(t['heading']) for t in train)} frames")
+    stage(f"{protocol}: agent on {sum(len(t['heading']) for t in train)} frames")
     start = time.perf_counter()
     agents = train_agents(train, config)
     train_seconds = time.perf_counter() - start
@@ -224,7 +226,7 @@ def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, di
         predictions[name] = agent.predict(views, paths)
         rows[name] = {
             "rms_deg": _rms_deg(predictions[name], headings),
-            "test_ms_per_frame": _time_per_frame_ms(agent.predict, views, paths, config.n_timed),
+            "test_ms_per_frame": 1e3 * seconds_per_sample(agent.predict, views, paths, n=config.n_timed),
             "heading_prototypes": int(agent.heading_.n_prototypes_),
             "heading_depth": int(agent.heading_.depth_),
             "imposed_fraction": agent.imposed_ / max(len(_stack(train, "heading")), 1),
@@ -235,14 +237,14 @@ def _protocol(tracks, protocol: str, config: Config, progress) -> tuple[dict, di
     rows.update(skipped)
     peers.update(_road_vector_peers(agents, config))
     for name, peer in peers.items():
-        progress(f"{protocol}: {name}")
+        stage(f"{protocol}: {name}")
         start = time.perf_counter()
         peer.fit(train_views, train_paths, train_headings)
         fit_seconds = time.perf_counter() - start
         predictions[name] = peer.predict(views, paths)
         rows[name] = {
             "rms_deg": _rms_deg(predictions[name], headings),
-            "test_ms_per_frame": _time_per_frame_ms(peer.predict, views, paths, config.n_timed),
+            "test_ms_per_frame": 1e3 * seconds_per_sample(peer.predict, views, paths, n=config.n_timed),
             "train_seconds": fit_seconds,
         }
     covert = {
@@ -316,178 +318,59 @@ def _road_vector_peers(agents: dict, config: Config) -> dict:
     return peers
 
 
-def _drive_peers(tracks: list[dict], unseen: list[int], config: Config, progress) -> dict:
+def _drive_peers(tracks: list[dict], unseen: list[int], config: Config, stage: Callable[[str], None]) -> dict:
     """Each baseline fitted on every recorded frame, then driven on the agent's unseen tracks."""
     views, paths, headings = (_stack(tracks, key) for key in ("view", "path", "heading"))
     peers, rows = _peers(config)
     for name, peer in peers.items():
-        progress(f"closed loop: {name} on {len(unseen)} unseen tracks")
+        stage(f"closed loop: {name} on {len(unseen)} unseen tracks")
         rows[name] = closed_loop(peer.fit(views, paths, headings), unseen, config)
     return rows
 
 
-def run(config: Config = Config(), progress: Callable[[str], None] | None = None) -> Result:
-    """Record (or load) the tracks, fill Table 2.1 with its peers, the convergence runs and the closed loop."""
-    progress = progress or (lambda stage: None)
+def run(config: Config = Config(), progress: Progress | None = None) -> Result:
+    """Record (or load) the tracks, fill Table 2.1 with its peers, the convergence runs and the closed loop.
+
+    ``progress(done, None, description)`` is called as each stage starts, ``done`` the stages before it
+    (see :mod:`cortexdev.experiments.summary`; the number of stages is not known up front).
+    """
+    progress, started = progress or no_progress, itertools.count()
+
+    def stage(description: str) -> None:
+        progress(next(started), None, description)
+
     if config.table and not 0 < config.n_test_tracks < config.n_tracks:
         raise ValueError(f"n_test_tracks must be in 1..n_tracks-1 = {config.n_tracks - 1}, got {config.n_test_tracks}")
     start = time.perf_counter()
-    tracks = _load(config, progress)
+    tracks = _load(config, stage)
     metrics: dict = {"config": asdict(config), "frames": int(sum(len(t["heading"]) for t in tracks)),
                      "dissertation": DISSERTATION}
     held_out, agents, convergence_result = {}, None, None
     if config.table:
         metrics["table_2_1"] = {}
         for protocol in PROTOCOLS:
-            summary, predictions, trained = _protocol(tracks, protocol, config, progress)
+            summary, predictions, trained = _protocol(tracks, protocol, config, stage)
             metrics["table_2_1"][protocol] = summary
             if protocol == "held_out_tracks":
                 held_out = predictions
             if protocol == "resubstitution":
                 agents = trained
-        progress("convergence of Q-learning (Figs. 2.9-2.11)")
+        stage("convergence of Q-learning (Figs. 2.9-2.11)")
         convergence_result = convergence.run(convergence.Config(seed=config.seed))
         metrics["convergence"] = convergence_result.metrics
     if config.n_drive_tracks:
         if agents is None:
-            progress("training the agent on every recorded frame")
+            stage("training the agent on every recorded frame")
             agents = train_agents(tracks, config)
         children = np.random.SeedSequence(config.seed).spawn(config.n_tracks + config.n_drive_tracks)
         unseen = [int(child.generate_state(1)[0]) for child in children[config.n_tracks:]]
-        progress(f"closed loop: agent on {len(unseen)} unseen tracks")
+        stage(f"closed loop: agent on {len(unseen)} unseen tracks")
         agent_drive = closed_loop(agents["LBIHDR"], unseen, config)
-        progress("closed loop: teacher on the same tracks")
+        stage("closed loop: teacher on the same tracks")
         metrics["closed_loop"] = {"agent": agent_drive, "teacher": closed_loop(None, unseen, config),
-                                  "peers": _drive_peers(tracks, unseen, config, progress), "target_mean_reward": 700}
+                                  "peers": _drive_peers(tracks, unseen, config, stage), "target_mean_reward": 700}
         if "LBIHDR" + LITERAL_SUFFIX in agents:
-            progress("closed loop: the literal agent")
+            stage("closed loop: the literal agent")
             metrics["closed_loop"]["agent_literal"] = closed_loop(agents["LBIHDR" + LITERAL_SUFFIX], unseen, config)
     metrics["seconds"] = time.perf_counter() - start
     return Result(config, metrics, None if agents is None else agents["LBIHDR"], held_out, convergence_result)
-
-
-def write(result: Result, out_dir) -> dict[str, Path]:
-    """metrics.json, report.md, figures (PNG) and the trained agent (safetensors) into ``out_dir``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from cortexdev import io
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    m = result.metrics
-    paths = {"metrics": out / "metrics.json", "report": out / "report.md"}
-    paths["metrics"].write_text(json.dumps(m, indent=2))
-    if result.agent is not None:
-        paths["agent"] = out / "agent.safetensors"
-        io.save(result.agent, paths["agent"])
-    if "table_2_1" in m:
-        fig, ax = plt.subplots(figsize=(8, 4))
-        methods = [k for k, v in m["table_2_1"]["resubstitution"]["methods"].items() if "rms_deg" in v]
-        width = 0.8 / len(methods)
-        for j, method in enumerate(methods):
-            values = [m["table_2_1"][p]["methods"][method]["rms_deg"] for p in PROTOCOLS]
-            ax.bar(np.arange(len(PROTOCOLS)) + j * width, values, width, label=method)
-        ax.set_xticks(np.arange(len(PROTOCOLS)) + 0.4 - width / 2, ["resubstitution", "1 in 6", "held-out tracks"])
-        ax.set_ylabel("heading RMS error (°)")
-        ax.set_title("Table 2.1 on CarRacing")
-        ax.legend()
-        paths["table"] = out / "table_2_1.png"
-        fig.savefig(paths["table"], dpi=100, bbox_inches="tight")
-        plt.close(fig)
-    if result.held_out:
-        fig, ax = plt.subplots(figsize=(10, 3.5))
-        for name, values in result.held_out.items():
-            ax.plot(np.degrees(values), lw=2 if name == "truth" else 0.8, label=name, color="k" if name == "truth" else None)
-        ax.set_xlabel("held-out frame")
-        ax.set_ylabel("heading (°)")
-        ax.legend(fontsize=7)
-        paths["held_out"] = out / "held_out_headings.png"
-        fig.savefig(paths["held_out"], dpi=100, bbox_inches="tight")
-        plt.close(fig)
-    if result.convergence is not None:
-        c = result.convergence
-        fig, axes = plt.subplots(1, 3, figsize=(13, 3.5))
-        axes[0].plot(np.arange(len(c.top1_trace.q_values)), c.top1_trace.q_values)
-        axes[0].set(title="Fig. 2.9: top-1, one image", xlabel="visit", ylabel="Q")
-        axes[1].plot(c.topk_trace.q_values)
-        axes[1].set(title="Fig. 2.10: top-5, 50 images x 20", xlabel="update", ylabel="Q")
-        cumulative = np.cumsum(c.topk_trace.probabilities[:12], axis=1)
-        for a in range(cumulative.shape[1]):
-            axes[2].plot(np.arange(1, len(cumulative) + 1), cumulative[:, a])
-        axes[2].plot(np.arange(1, len(cumulative) + 1), c.topk_trace.draws[:12], "+k")
-        axes[2].set(title="Fig. 2.11a: Boltzmann ranges", xlabel="visit", ylabel="cumulative p")
-        axes[0].legend([f"a{i + 1}" for i in range(c.top1_trace.q_values.shape[1])], fontsize=7)
-        paths["convergence"] = out / "convergence.png"
-        fig.savefig(paths["convergence"], dpi=100, bbox_inches="tight")
-        plt.close(fig)
-    paths["report"].write_text(report(m))
-    return paths
-
-
-def report(m: dict) -> str:
-    c, d = m["config"], m["dissertation"]["table_2_1"]
-    lines = ["# Vision-based navigation on CarRacing (chapter 2)\n",
-             f"{m['frames']} recorded frames: {c['n_tracks']} seeded tracks x {c['n_steps']} steps, the teacher "
-             f"with steering noise {c['noise_std']}, seed {c['seed']}; run time {m['seconds']:.0f} s.\n"]
-    if "table_2_1" in m:
-        t = m["table_2_1"]
-        lines += ["## Table 2.1: heading RMS error (°, Eq. 2.14) and test time per frame\n",
-                  "| method | resubstitution | 1 in 6 held out | held-out tracks | test ms/frame | dissertation (resub. / disjoint / ms) |",
-                  "|---|---|---|---|---|---|"]
-        for method, row in t["resubstitution"]["methods"].items():
-            if "rms_deg" not in row:
-                lines.append(f"| {method} | {row['status']} | | | | |")
-                continue
-            ref = d.get(method)
-            ref_text = f"{ref['resubstitution_deg']}° / {ref['disjoint_deg']}° / {ref['test_ms']}" if ref else "—"
-            values = " | ".join(f"{t[p]['methods'][method]['rms_deg']:.2f}" for p in PROTOCOLS)
-            lines.append(f"| {method} | {values} | {row['test_ms_per_frame']:.2f} | {ref_text} |")
-        lines += ["", "Heading spread (std of the teacher's heading over the test frames): " + ", ".join(
-            f"{p} {t[p]['heading_std_deg']:.1f}°" for p in PROTOCOLS) + ".", "",
-            f"Covert behaviour (largest-Q boundary type of the nearest state vs ground truth, "
-            f"{c.get('n_types', 5)} types per window, test frames): " + ", ".join(
-            f"{p} {t[p]['covert']['accuracy']:.1%} (majority type {t[p]['covert']['majority_rate']:.1%})"
-            for p in PROTOCOLS) + ".", "",
-            f"The agent's covert level learns {c.get('n_types', 5)} boundary types per window, the training "
-            f"tracks {c['covert_epochs']} time(s) over; it reads "
-            f"each window as the mean boundary type of its {c['attend_neighbors']} nearest state(s), merges "
-            f"heading-tree inputs closer than {c['heading_merge_threshold']} (step 8), and answers with the mean heading of the heading tree's {c['heading_neighbors']} nearest prototype(s). "
-            "The rows \"..., literal\" are the dissertation's agent on the same frames: five types, one covert epoch, the middle "
-            "of the nearest state's range, every frame a heading prototype, the nearest prototype's heading. "
-            "The defaults were chosen on other recordings (seed 1, two folds of six tracks with no turn-round, "
-            "four trained and two held out, and 1 frame in 6), by LBIHDR's mean disjoint error: see "
-            "`docs/benchmarks.md`.",
-            "",
-            "The rows \"linear (ridge) on ... road vector\" fit a ridge regression to exactly what the heading "
-            "trees read (a covert level's six attended locations and the path): set beside the tree rows of the same "
-            "covert level, they separate what the tree loses from what reading each window through boundary types "
-            "loses; the ridge and CNN on the view see the edges unquantised.",
-            "",
-            "The agent's test time covers the six window queries and the heading tree, one frame at a time.",
-            "The dissertation's disjoint test is the 1-in-6 protocol. Its 4000 frames at 4 Hz from one "
-            "vehicle and its heading labels are not comparable one to one with CarRacing's teacher heading; "
-            "the held-out-tracks column is the honest generalisation test.", ""]
-    if "convergence" in m:
-        v = m["convergence"]
-        lines += ["## Figs. 2.9-2.11: visits to converge\n",
-                  f"top-1: {v['top1_visits_mean']:.1f} visits (dissertation about 17); top-5: {v['topk_visits_mean']:.1f} "
-                  f"(about 5); speed-up {v['speedup']:.1f}x. Figure: `convergence.png`.", ""]
-    if "closed_loop" in m:
-        cl = m["closed_loop"]
-        lines += ["## Closed loop on unseen tracks\n",
-                  f"{len(cl['agent']['drives'])} tracks, {c['drive_steps']}-step limit, the teacher's speed control.\n",
-                  "| driver | mean reward | tiles visited |", "|---|---|---|",
-                  f"| agent (LBIHDR) | {cl['agent']['mean_reward']:.0f} | {cl['agent']['mean_tiles_fraction']:.1%} |"]
-        if "agent_literal" in cl:
-            lit = cl["agent_literal"]
-            lines.append(f"| agent (LBIHDR, literal) | {lit['mean_reward']:.0f} | {lit['mean_tiles_fraction']:.1%} |")
-        lines.append(f"| teacher (no noise) | {cl['teacher']['mean_reward']:.0f} | {cl['teacher']['mean_tiles_fraction']:.1%} |")
-        for name, row in cl.get("peers", {}).items():
-            lines.append(f"| {name}, trained on the same frames | {row['status']} | |" if "status" in row else
-                         f"| {name}, trained on the same frames | {row['mean_reward']:.0f} | {row['mean_tiles_fraction']:.1%} |")
-        lines += ["", "Every driver steers with the teacher's gain and speed control; only the heading differs.",
-                  "", f"Target of the issue: mean reward >= {cl['target_mean_reward']}.", ""]
-    return "\n".join(lines)

@@ -7,8 +7,7 @@ Three studies, on data that can be had here:
    balance steps and redistributions marked. The dissertation's windows came
    from the vehicle's cameras; natural-photograph crops (the first
    ``n_classes`` photographs of :func:`cortexdev.data.natural_image_names`,
-   labelled by photograph) stand in, as CarRacing frames need the navigation
-   module, which has not landed.
+   labelled by photograph) stand in for them.
 2. Retrieval time against the number of prototypes at 4 800-d, beside
    scikit-learn's brute-force ``KNeighborsClassifier`` on the same
    prototypes: single-sample queries, their ratio and the 1-NN accuracy of
@@ -23,15 +22,16 @@ Times are wall-clock on one BLAS thread (the command line pins it). The
 update-time trace is the per-update minimum over ``timing_repeats`` identical
 runs, which removes interference from other processes (the runs are
 bit-identical, so every update does the same work each time).
+
+Figures, report.md and the command-line summary are
+:mod:`cortexdev.experiments.trees_report`'s.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 from sklearn.datasets import load_digits
@@ -40,10 +40,14 @@ from sklearn.multioutput import MultiOutputRegressor
 from sklearn.neighbors import KNeighborsClassifier, KNeighborsRegressor
 
 from cortexdev.data import natural_image_names, natural_images
+from cortexdev.experiments.protocol import seconds_per_sample
+from cortexdev.experiments.summary import Progress
 from cortexdev.tree import IHDRClassifier, IHDRRegressor, LBIHDRClassifier, LBIHDRRegressor
-from cortexdev.viz import plt
 
-__all__ = ["Config", "Result", "run", "write", "window_images", "two_class_blobs", "regression_stream", "DISSERTATION"]
+__all__ = [
+    "Config", "Result", "run", "update_times", "retrieval", "accuracy_table", "window_images", "two_class_blobs",
+    "regression_stream", "DISSERTATION",
+]
 
 DISSERTATION = {
     "update_rate_hz": "3-4 (Fig. 2.8, §2.7.1: 715 updates of one LBIHDR tree, 80x20x3 windows)",
@@ -85,9 +89,13 @@ class Config:
 
 @dataclass
 class Result:
+    """What :func:`run` returns."""
+
     config: Config
     metrics: dict = field(default_factory=dict)
+    """The content of metrics.json."""
     traces: dict = field(default_factory=dict)
+    """Per-update ``seconds`` and the ``balance`` and ``redistribute`` marks of the timed tree (update_times.png)."""
 
 
 def window_images(n: int, rng: np.random.Generator, height: int = 20, width: int = 80, n_classes: int = 5):
@@ -121,14 +129,6 @@ def regression_stream(n: int, rng: np.random.Generator, d: int = 10):
     X = rng.uniform(-2, 2, size=(n, d))
     Y = np.column_stack([np.sin(2 * X[:, 0]) + 0.5 * X[:, 1] ** 2, np.cos(X[:, 2]) * X[:, 3]])
     return X, Y + 0.05 * rng.standard_normal(Y.shape)
-
-
-def _per_query_seconds(predict, X: np.ndarray) -> float:
-    predict(X[:1])
-    start = time.perf_counter()
-    for i in range(len(X)):
-        predict(X[i : i + 1])
-    return (time.perf_counter() - start) / len(X)
 
 
 def update_times(config: Config, progress: Callable[[int], None] | None = None) -> tuple[dict, dict]:
@@ -196,8 +196,8 @@ def retrieval(config: Config, progress: Callable[[int], None] | None = None) -> 
         learned = size
         knn = KNeighborsClassifier(n_neighbors=1, algorithm="brute").fit(X[:size], y[:size])
         brute_queries = queries if size <= 10_000 else queries[:50]
-        tree_seconds = _per_query_seconds(model.predict, queries)
-        brute_seconds = _per_query_seconds(knn.predict, brute_queries)
+        tree_seconds = seconds_per_sample(model.predict, queries, warm_up=True)
+        brute_seconds = seconds_per_sample(knn.predict, brute_queries, warm_up=True)
         tree_prediction, brute_prediction = model.predict(X_test), knn.predict(X_test)
         rows.append({
             "n_prototypes": int(model.n_prototypes_),
@@ -292,14 +292,19 @@ def accuracy_table(config: Config) -> dict:
     return table
 
 
-def run(config: Config = Config(), progress: Callable[[str, int, int], None] | None = None) -> Result:
-    """The three studies; ``progress(stage, done, total)`` is called as they go."""
+def run(config: Config = Config(), progress: Progress | None = None) -> Result:
+    """The three studies; ``progress(done, total, description)`` is called as they go (see
+    :mod:`cortexdev.experiments.summary`)."""
 
-    def stage(name: str, total: int):
-        return (lambda done: progress(name, done, total)) if progress else None
+    def stage(name: str, total: int | None):
+        if progress is None:
+            return None
+        progress(0, total, name)
+        return lambda done: progress(done, total, name)
 
     timing, traces = update_times(config, stage("timing updates", config.n_timing * config.timing_repeats))
     retrieval_rows = retrieval(config, stage("growing the retrieval tree", max(config.sizes)))
+    stage("accuracy beside peers", None)
     table = accuracy_table(config)
     sizes = np.array([row["n_prototypes"] for row in retrieval_rows], dtype=float)
     query = np.array([row["lbihdr_query_ms"] for row in retrieval_rows])
@@ -322,102 +327,3 @@ def run(config: Config = Config(), progress: Callable[[str, int, int], None] | N
         "dissertation": DISSERTATION,
     }
     return Result(config, metrics, traces)
-
-
-def write(result: Result, out_dir) -> dict[str, Path]:
-    """Write metrics.json, update_times.png, retrieval.png and report.md into ``out_dir``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    m = result.metrics
-    paths = {"metrics": out / "metrics.json", "update_times": out / "update_times.png",
-             "retrieval": out / "retrieval.png", "report": out / "report.md"}
-    traces = result.traces
-    fig, ax = plt.subplots(figsize=(10, 4))
-    ms = 1e3 * traces["seconds"]
-    ax.plot(np.arange(len(ms)), ms, lw=0.5, color="0.3", label="update")
-    for key, colour, label in (("balance", "tab:orange", "balance step (k-means / build)"),
-                               ("redistribute", "tab:red", "redistribution (spawn)")):
-        at = np.flatnonzero(traces[key])
-        ax.scatter(at, ms[at], s=12, color=colour, label=label, zorder=3)
-    ax.axhline(m["update_times"]["median_ms"], color="tab:blue", ls="--", lw=1, label="median")
-    ax.set_yscale("log")
-    ax.set_xlabel("sample")
-    ax.set_ylabel("update time (ms)")
-    ax.set_title(f"LBIHDR updates, {m['update_times']['input_dim']}-d windows (Fig. 2.8 analogue)")
-    ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    fig.savefig(paths["update_times"], dpi=110)
-    plt.close(fig)
-
-    rows = m["retrieval"]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    sizes = [row["n_prototypes"] for row in rows]
-    ax.plot(sizes, [row["lbihdr_query_ms"] for row in rows], "o-", label="LBIHDR (k-best, n_active=1)")
-    ax.plot(sizes, [row["knn_brute_query_ms"] for row in rows], "s-", label="KNeighborsClassifier brute")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("prototypes")
-    ax.set_ylabel("time per single query (ms)")
-    ax.set_title("Retrieval at 4 800-d")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(paths["retrieval"], dpi=110)
-    plt.close(fig)
-    paths["metrics"].write_text(json.dumps(m, indent=2))
-    paths["report"].write_text(report(m))
-    return paths
-
-
-def report(m: dict) -> str:
-    u, d = m["update_times"], m["dissertation"]
-    retrieval_rows = "\n".join(
-        f"| {r['n_prototypes']:,} | {r['depth']} | {r['lbihdr_query_ms']:.3f} | {r['knn_brute_query_ms']:.2f} | "
-        f"{r['speedup']:.1f}x | {r['lbihdr_accuracy']:.3f} | {r['knn_accuracy']:.3f} | {r['agreement']:.3f} |"
-        for r in m["retrieval"]
-    )
-    accuracy_rows = []
-    for task, entry in m["accuracy"].items():
-        for name, row in entry["methods"].items():
-            accuracy_rows.append(f"| {task} ({entry['n_features']}-d, {entry['metric']}) | {name} | "
-                                 f"{row['score']:.4f} | {row['train_seconds']:.2f} |")
-    growth = m["retrieval_growth"]
-    growth_line = (f"Query time grows {growth['ms_per_decade']:.3f} ms per tenfold more prototypes "
-                   f"({growth['time_ratio_last_first']:.2f}x time for {growth['size_ratio_last_first']:.0f}x prototypes)."
-                   if growth else "")
-    return f"""# IHDR and LBIHDR trees (§2.4, §2.7.1, Table 2.1)
-
-Windows: {m['update_times']['input_dim']}-d colour crops ({m['config']['window_width']}x{m['config']['window_height']}x3) of
-{', '.join(m['data']['windows_from'])}, one class per photograph; {m['data']['stand_in']}.
-
-## Learning time (Fig. 2.8 analogue, `update_times.png`)
-
-| | dissertation | this run |
-|---|---|---|
-| update rate | {d['update_rate_hz']} | {u['update_rate_hz']:.0f} Hz (median {u['median_ms']:.2f} ms; mean rate {u['mean_rate_hz']:.0f} Hz) |
-| slowest update | peaks at balancing and redistribution | {u['max_ms']:.1f} ms = {u['max_over_median']:.1f}x the median |
-| balance steps | multiple steps from half maturity | {u['balance_steps']} (median {u['balance_median_ms'] or 0:.1f} ms, max {u['balance_max_ms'] or 0:.1f} ms) |
-| redistributions | at maturity | {u['redistributions']} (median {u['redistribution_median_ms'] or 0:.1f} ms, max {u['redistribution_max_ms'] or 0:.1f} ms) |
-
-{u['n_updates']} updates, per-update minimum over {m['config']['timing_repeats']} identical runs
-(single runs: max/median {', '.join(f'{r:.1f}' for r in u['max_over_median_single_run'])}).
-
-## Retrieval (Table 2.1's test time, `retrieval.png`)
-
-Dissertation: {d['query_ms']['LBIHDR']} ms (LBIHDR), {d['query_ms']['IHDR']} ms (IHDR) per query.
-
-| prototypes | depth | LBIHDR ms/query | brute K-NN ms/query | speed-up | LBIHDR 1-NN acc. | K-NN acc. | agreement |
-|---|---|---|---|---|---|---|---|
-{retrieval_rows}
-
-{growth_line}
-
-## Accuracy beside peers
-
-| task | method | score | train s |
-|---|---|---|---|
-{chr(10).join(accuracy_rows)}
-
-Table 2.1's heading errors (IHDR {d['heading_rms_deg']['IHDR']}, LBIHDR {d['heading_rms_deg']['LBIHDR']} degrees,
-resubstitution / disjoint) need the vehicle's recordings and are not reproduced. Table 4.3's IHDR
-column needs the pathway experiment, which has not landed.
-"""

@@ -4,25 +4,26 @@ Training uses every (object, position) pair once per epoch on the training
 backgrounds; after each epoch the network is tested, learning frozen, on all
 pairs pasted on the held-out test backgrounds, in the three attention modes:
 free viewing (bottom-up), position given (PM imposed: what is there?) and
-type given (TM imposed: where is it?).
+type given (TM imposed: where is it?). Figures, report.md and the
+command-line summary are :mod:`cortexdev.experiments.wwn_report`'s.
 """
 
 from __future__ import annotations
 
-import json
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from cortexdev import io
 from cortexdev.data import fashion_objects, natural_image_names, natural_images, paper_objects, where_what_stimuli
+from cortexdev.experiments.summary import Progress, no_progress
+from cortexdev.experiments.wwn_report import report, write  # re-exported: callers of this module use them
 from cortexdev.wwn import WhereWhatNetwork
 
 __all__ = [
-    "Config", "Result", "run", "run_variants", "validate", "write", "load_objects", "DISSERTATION", "LITERAL_VARIANTS",
+    "Config", "Result", "run", "run_variants", "validate", "error_analysis", "load_objects", "report", "write",
+    "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
 # The choices a literal reading of §5.3-5.7 leaves open, and the five additions
@@ -41,6 +42,8 @@ LITERAL_VARIANTS = {
     "no centre-surround (LGN) stage": {"surround_sigma": 0.0},
     "no type gate in V2": {"type_gate": 0.0},
     "PP feedback at full gain (Eq. 5.3)": {"pp_feedback_gain": 1.0},
+    "sigmoid g on the pre-responses (Eq. 4.10)": {"g_slope": 5.0},
+    "Gaussian-template initialisation (§5.7.1)": {"init": "gaussian"},
 }
 LITERAL_VARIANTS["all literal"] = {k: v for d in LITERAL_VARIANTS.values() for k, v in d.items()}
 
@@ -71,10 +74,17 @@ class Config:
 
 @dataclass
 class Result:
+    """What :func:`run` returns."""
+
     config: Config
     network: WhereWhatNetwork
+    """The trained network (saved as network.safetensors)."""
     names: list
+    """The object types, in label order."""
     metrics: dict
+    """The content of metrics.json."""
+    variants: dict | None = None
+    """Last-epoch scores of the literal variants (:func:`run_variants`), when they were run."""
 
 
 def load_objects(spec: str, size: int = 21, seed: int = 0):
@@ -114,8 +124,13 @@ def load_objects(spec: str, size: int = 21, seed: int = 0):
     return np.array(objects), np.array(masks), [f.stem for f in files]
 
 
-def run(config: Config = Config(), progress: Callable[[int, dict], None] | None = None) -> Result:
-    """Train for ``config.epochs`` epochs, testing in the three modes after each."""
+def run(config: Config = Config(), progress: Progress | None = None) -> Result:
+    """Train for ``config.epochs`` epochs, testing in the three modes after each.
+
+    ``progress(done, total, description)`` is called after each epoch (see :mod:`cortexdev.experiments.summary`).
+    """
+    progress = progress or no_progress
+    progress(0, config.epochs, "Where-What Network epochs")
     rng = np.random.default_rng(config.seed)
     objects, masks, names = load_objects(config.objects, seed=config.seed)
     use_masks = masks if config.masks else None
@@ -142,8 +157,9 @@ def run(config: Config = Config(), progress: Callable[[int, dict], None] | None 
         scores = net.evaluate(*test)
         row = {"epoch": epoch, **scores, "train_seconds": train_seconds, "test_seconds": time.perf_counter() - start}
         epochs.append(row)
-        if progress is not None:
-            progress(epoch, row)
+        free = row["free"]
+        progress(epoch, config.epochs,
+                 f"epoch {epoch}: {free['recognition']:.1%} recognised, {free['position_error_px']:.2f} px")
     metrics = {
         "config": asdict(config),
         "objects": names,
@@ -201,7 +217,7 @@ def error_analysis(net: WhereWhatNetwork, test, names, sources=None, background_
     }
 
 
-def validate(config: Config = Config(), photographs: list[str] | None = None) -> dict:
+def validate(config: Config = Config(), photographs: list[str] | None = None, progress: Progress | None = None) -> dict:
     """Leave one training photograph out at a time: model selection that never sees the test photographs.
 
     For each training photograph in turn (``photographs``: their names, None
@@ -213,8 +229,10 @@ def validate(config: Config = Config(), photographs: list[str] | None = None) ->
     :func:`run`; the network's seed is ``config.seed`` too.
 
     Returns ``{"folds": {photograph: scores}, "mean": scores}``, scores as
-    in :meth:`WhereWhatNetwork.evaluate`.
+    in :meth:`WhereWhatNetwork.evaluate`; ``progress(done, total, description)``
+    is called after each fold.
     """
+    progress = progress or no_progress
     objects, masks, names = load_objects(config.objects, seed=config.seed)
     use_masks = masks if config.masks else None
     all_names = natural_image_names("train")
@@ -224,6 +242,7 @@ def validate(config: Config = Config(), photographs: list[str] | None = None) ->
     if unknown or not chosen:
         raise ValueError(f"photographs must name training photographs ({', '.join(all_names)}), got {chosen!r}")
     folds = {}
+    progress(0, len(chosen), "leave-one-photograph-out folds")
     for name in chosen:
         rng = np.random.default_rng(config.seed)
         others = [photo for other, photo in photos.items() if other != name]
@@ -232,6 +251,7 @@ def validate(config: Config = Config(), photographs: list[str] | None = None) ->
         for _ in range(config.epochs):
             net.partial_fit(*where_what_stimuli(objects, others, masks=use_masks, rng=rng))
         folds[name] = net.evaluate(*held_out)
+        progress(len(folds), len(chosen), f"leave-one-photograph-out folds: {name} done")
     mean = {
         mode: {key: float(np.mean([f[mode][key] for f in folds.values()])) for key in scores}
         for mode, scores in next(iter(folds.values())).items()
@@ -239,129 +259,16 @@ def validate(config: Config = Config(), photographs: list[str] | None = None) ->
     return {"folds": folds, "mean": mean}
 
 
-def run_variants(config: Config, epochs: int) -> dict[str, dict]:
-    """Last-epoch scores of each literal variant (:data:`LITERAL_VARIANTS`), ``epochs`` epochs each."""
+def run_variants(config: Config, epochs: int, progress: Progress | None = None) -> dict[str, dict]:
+    """Last-epoch scores of each literal variant (:data:`LITERAL_VARIANTS`), ``epochs`` epochs each.
+
+    ``progress(done, total, description)`` is called after each variant.
+    """
+    progress = progress or no_progress
+    progress(0, len(LITERAL_VARIANTS), "literal variants")
     scores = {}
     for name, change in LITERAL_VARIANTS.items():
         variant = Config(**{**asdict(config), "epochs": epochs, "network": {**config.network, **change}})
         scores[name] = run(variant).metrics["epochs"][-1]
+        progress(len(scores), len(LITERAL_VARIANTS), f"literal variants: {name}")
     return scores
-
-
-def write(result: Result, out_dir, variants: dict | None = None) -> dict[str, Path]:
-    """Write metrics.json, the §5.8 figures, the network and report.md into ``out_dir``."""
-    from cortexdev.wwn.figures import write_figures
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {"metrics": out / "metrics.json", "network": out / "network.safetensors", "report": out / "report.md"}
-    metrics = dict(result.metrics, variants=variants) if variants else result.metrics
-    paths["metrics"].write_text(json.dumps(metrics, indent=2))
-    io.save(result.network, paths["network"])
-    paths.update(write_figures(result.network, result.metrics, out))
-    paths["report"].write_text(report(result.metrics, variants))
-    return paths
-
-
-def report(m: dict, variants: dict | None = None) -> str:
-    last = m["epochs"][-1]
-    d = m["dissertation"]
-    by3 = m["epochs"][min(2, len(m["epochs"]) - 1)]
-    lines = [
-        "# Where-What Network (§5.8)",
-        "",
-        f"Objects: {', '.join(m['objects'])} ({m['config']['objects']}); "
-        f"masks: {m['config']['masks']}; training backgrounds: {', '.join(m['backgrounds']['train'])}; "
-        f"test backgrounds (never seen in training): {', '.join(m['backgrounds']['test'])}; "
-        f"{m['n_test']} test images per mode.",
-        "",
-        "| | dissertation (30 epochs) | this run, epoch %d | this run, epoch %d |" % (by3["epoch"], last["epoch"]),
-        "|---|---|---|---|",
-        f"| free viewing: recognition | {d['recognition']:.0%} | {by3['free']['recognition']:.1%} | {last['free']['recognition']:.1%} |",
-        f"| free viewing: position error | {d['position_error_px']} px | {by3['free']['position_error_px']:.2f} px | {last['free']['position_error_px']:.2f} px |",
-        f"| position given (PM imposed): recognition | — | {by3['position_given']['recognition']:.1%} | {last['position_given']['recognition']:.1%} |",
-        f"| type given (TM imposed): position error | — | {by3['type_given']['position_error_px']:.2f} px | {last['type_given']['position_error_px']:.2f} px |",
-        "",
-        f"Training: {m['train_iterations_per_second']:.0f} network iterations per second "
-        f"(3 per presentation); total {sum(e['train_seconds'] for e in m['epochs']):.1f} s training, "
-        f"{sum(e['test_seconds'] for e in m['epochs']):.1f} s testing.",
-        "",
-        "Figures: `v2_bottom_up_depth*.png` (Figs. 5.10-5.12), `v2_crs_depth*.png` (Figs. 5.13-5.15), "
-        "`pp_top_down.png`, `it_top_down.png` (Figs. 5.16-5.17), `class_maps.png` (Fig. 5.18), "
-        "`entropy_maps.png` (Fig. 5.19), `pp_crs.png`, `it_crs.png` (Figs. 5.20-5.21), `performance.png` (Fig. 5.22).",
-        "",
-        "Stand-in data: the dissertation's objects (penguin, horse, car, person, table) and its Helsinki "
-        "backgrounds are not bundled; the objects above are cut from photographs bundled with scikit-image, "
-        "and the backgrounds are other bundled photographs.",
-    ]
-    errors = m.get("errors")
-    if errors:
-        per_type = ", ".join(f"{name} {rate:.1%}" for name, rate in errors["recognition_per_type"].items())
-        predicted = ", ".join(f"{name} {count}" for name, count in errors["errors_by_predicted_type"].items() if count)
-        lines += [
-            "",
-            f"## Where the errors are (free viewing, epoch {last['epoch']})",
-            "",
-            f"Recognition per type: {per_type}. Of the {errors['n_errors']} errors, "
-            f"{errors['errors_attending_far']:.0%} attend a V2 neuron more than 2 px from the object "
-            f"(correct answers: {errors['correct_attending_far']:.1%})"
-            + (": a false match elsewhere, where some neuron's weights fit a window of background and part of the "
-               "object better than any neuron near the object fits the object"
-               if errors["errors_attending_far"] > 0.5 else
-               "; most errors attend a neuron near the object whose weights stand for another type")
-            + f". The wrong answers name: {predicted or 'none'}.",
-        ]
-        per_background = errors.get("recognition_per_background")
-        if per_background:
-            lines += [
-                "",
-                "Recognition and position error per test background: "
-                + ", ".join(f"{name} {rate:.1%} / {errors['position_error_px_per_background'][name]:.2f} px"
-                            for name, rate in per_background.items())
-                + ".",
-            ]
-    cnn = m.get("baseline_cnn")
-    if cnn:
-        c3 = cnn["epochs"][min(2, len(cnn["epochs"]) - 1)]
-        cl = cnn["epochs"][-1]
-        lines += [
-            "",
-            "## Peer: a two-head CNN on the same stimuli, the same number of presentations",
-            "",
-            "| | WWN, epoch %d | CNN, epoch %d | WWN, epoch %d | CNN, epoch %d |" % (by3["epoch"], c3["epoch"], last["epoch"], cl["epoch"]),
-            "|---|---|---|---|---|",
-            f"| recognition | {by3['free']['recognition']:.1%} | {c3['free']['recognition']:.1%} | "
-            f"{last['free']['recognition']:.1%} | {cl['free']['recognition']:.1%} |",
-            f"| position error | {by3['free']['position_error_px']:.2f} px | {c3['free']['position_error_px']:.2f} px | "
-            f"{last['free']['position_error_px']:.2f} px | {cl['free']['position_error_px']:.2f} px |",
-            "",
-            f"Parameters: WWN {m['n_parameters']:,} weights, CNN {cnn['n_parameters']:,}. Training time: WWN "
-            f"{sum(e['train_seconds'] for e in m['epochs']):.1f} s, CNN {cnn['train_seconds']:.1f} s "
-            "(one thread each). The CNN has no attention modes: it cannot be told where to look or what to find.",
-        ]
-    if variants:
-        lines += [
-            "",
-            "## The choices a literal reading leaves open, and the five additions",
-            "",
-            "Free viewing after the epochs shown, each choice flipped alone from the defaults, then all together. "
-            "Five defaults are not in the dissertation: recruitment of idle V2 neurons (`recruit_below`), "
-            "recruitment of unfired PP/IT neurons for a position or type no winner stands for yet "
-            "(`premotor_recruit_below`), a centre-surround stage in front of V2 standing for the LGN it omits "
-            "(`surround_sigma`: V2 sees each image minus its Gaussian blur), a type gate under the pulvinar "
-            "(`type_gate`: in training only V2 neurons of the imposed type may win) and a gain on PP's response in "
-            "V2's top-down input (`pp_feedback_gain`). Their rows are the network without each.",
-            "",
-            "| variant | epochs | recognition | position error | position given: recognition | type given: error |",
-            "|---|---|---|---|---|---|",
-        ]
-        n_variant = next(iter(variants.values()))["epoch"]
-        rows = {"defaults (this run)": last}
-        if n_variant < last["epoch"]:
-            rows = {f"defaults, same run at epoch {n_variant}": m["epochs"][n_variant - 1], **rows}
-        for name, v in {**rows, **variants}.items():
-            lines.append(
-                f"| {name} | {v['epoch']} | {v['free']['recognition']:.1%} | {v['free']['position_error_px']:.2f} px | "
-                f"{v['position_given']['recognition']:.1%} | {v['type_given']['position_error_px']:.2f} px |"
-            )
-    return "\n".join(lines) + "\n"
