@@ -255,7 +255,6 @@ def test_the_type_gate_keeps_alike_objects_apart_in_v2(garments):
         pairs = np.unique(np.column_stack([winners, test[2]]), axis=0)
         types_won = np.bincount(pairs[:, 0], minlength=net.v2_.n_neurons)
         shared[gate] = np.mean(types_won[winners] > 1)  # test images won by a neuron that wins two garments or more
-    # Measured: 6.1 % against 0.7 % of the test images; 96.65 % against 99.6 % recognition.
     assert shared[0.5] < shared[0.0] / 3
     assert recognition[0.5] > recognition[0.0] + 0.02
 
@@ -395,7 +394,7 @@ def test_wwn_command_writes_metrics_and_figures(tmp_path):
     epoch = metrics["epochs"][0]
     assert epoch["epoch"] == 1
     assert set(epoch) >= {"free", "position_given", "type_given", "train_seconds"}
-    assert 0 <= epoch["free"]["recognition"] <= 1
+    assert epoch["free"]["recognition"] > 0.4  # twice chance (five types) after one epoch
     errors = metrics["errors"]
     assert set(errors["recognition_per_type"]) == set(metrics["objects"])
     # The per-type rates average (equal counts per type) to the last epoch's recognition.
@@ -428,8 +427,9 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     literal = LITERAL_VARIANTS["all literal"]
     assert set(literal) == {
         "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition",
-        "recruit_below", "premotor_recruit_below", "surround_sigma", "type_gate", "pp_feedback_gain",
+        "recruit_below", "premotor_recruit_below", "surround_sigma", "type_gate", "pp_feedback_gain", "g_slope", "init",
     }
+    assert literal["init"] == "gaussian" and literal["g_slope"] > 0
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)
     WhereWhatNetwork(**literal).partial_fit(X, P, T).predict(X)
 
@@ -480,8 +480,7 @@ def test_learns_a_second_object_set(garments):
     for epoch in range(2):
         net.partial_fit(*where_what_stimuli(objects, natural_images("train"), rng=epoch))
     scores = net.evaluate(*where_what_stimuli(objects, natural_images("test"), rng=99))
-    # Measured: 98.7 % and 0.80 px (90.4 % and 0.84 px without the type gate and with PP's feedback at full gain);
-    # chance is 20 % and about 10 px. The 30-epoch targets (>= 99 %, <= 0.7 px) are checked in docs/benchmarks.md.
+    # Chance is 20 % and about 10 px; the 30-epoch targets are the slow test below.
     assert scores["free"]["recognition"] > 0.95
     assert scores["free"]["position_error_px"] < 1.1
 
@@ -493,8 +492,6 @@ def test_thirty_epochs_meet_the_targets_on_held_out_backgrounds(objects, tmp_pat
     on the paper task, position given recognises at least as well as free viewing and type given finds at least as well.
 
     The garments are the first test item of Fashion-MNIST classes 0-4, passed as a folder of images.
-    Measured: paper 99.85 % / 0.61 px (epoch 3: 98.7 % / 0.75 px), position given 99.9 %, type given 0.60 px;
-    garments 100 % / 0.59 px (epoch 3: 99.55 % / 0.72 px).
     """
     from cortexdev.experiments.wwn import Config, run
 
