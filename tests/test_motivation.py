@@ -177,3 +177,21 @@ def test_figs_2_9_to_2_11_knn_updating_converges_at_least_3x_faster():
     for p, u, action in zip(trace.probabilities, trace.draws, trace.actions):  # Fig. 2.11: u picks its range
         assert np.sum(np.cumsum(p)[:-1] <= u) == action
     np.testing.assert_array_equal(run(Config(seed=0)).topk_visits, result.topk_visits)
+
+
+def test_a_state_id_beyond_max_states_is_refused_before_any_allocation():
+    m = MotivationalSystem(n_actions=3, random_state=0)
+    m.observe_states([4])
+    before = {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in vars(m).items() if k != "_rng"}
+    with pytest.raises(ValueError, match="max_states"):
+        m.observe_states([10**9])
+    for key, value in before.items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(getattr(m, key), value)
+        else:
+            assert getattr(m, key) == value
+    assert m.q_values_.shape == (5, 3)
+    small = MotivationalSystem(n_actions=2, max_states=10)
+    small.observe_states([9])
+    with pytest.raises(ValueError, match="below max_states=10"):
+        small.observe_states([10])

@@ -189,6 +189,10 @@ class MotivationalSystem:
         Q of a state never updated.
     random_state : int, Generator or None
         Seeds the Boltzmann draws.
+    max_states : int, default 1 000 000
+        The largest number of states the table may hold: a state id must be
+        below it (the Q-table grows to the largest id seen, 8 bytes per action
+        and state, so an id is a memory request).
 
     Attributes
     ----------
@@ -218,7 +222,7 @@ class MotivationalSystem:
     """
 
     def __init__(self, n_actions=5, n_neighbors=1, discount=0.1, schedule=None, temperature=None,
-                 initial_value=0.0, random_state=None):
+                 initial_value=0.0, random_state=None, max_states=1_000_000):
         self.n_actions = n_actions
         self.n_neighbors = n_neighbors
         self.discount = discount
@@ -226,10 +230,12 @@ class MotivationalSystem:
         self.temperature = temperature
         self.initial_value = initial_value
         self.random_state = random_state
+        self.max_states = max_states
 
     def get_params(self, deep: bool = False) -> dict:
         return {name: getattr(self, name) for name in (
-            "n_actions", "n_neighbors", "discount", "schedule", "temperature", "initial_value", "random_state")}
+            "n_actions", "n_neighbors", "discount", "schedule", "temperature", "initial_value", "random_state",
+            "max_states")}
 
     # -- the time step -------------------------------------------------------------------------------------
 
@@ -251,6 +257,8 @@ class MotivationalSystem:
         states = _state_ids(states)
         if len(states) > self.n_neighbors:
             raise ValueError(f"got {len(states)} states, but the queue holds n_neighbors={self.n_neighbors}")
+        if states.max() >= self.max_states:
+            raise ValueError(f"state ids must be below max_states={self.max_states}, got {int(states.max())}")
         self._grow(int(states.max()) + 1)
         if self.pending_ is not None:
             self._apply_pending(float(self.q_values_[states[0]].max()))
@@ -348,7 +356,7 @@ class MotivationalSystem:
             raise ValueError("no state observed yet; call observe() first")
 
     def _check_params(self) -> None:
-        for name in ("n_actions", "n_neighbors"):
+        for name in ("n_actions", "n_neighbors", "max_states"):
             value = getattr(self, name)
             if not is_int(value) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
