@@ -22,6 +22,40 @@ app = typer.Typer(
     add_completion=False,
 )
 console = Console()
+errors = Console(stderr=True)
+
+
+def _fail(option: str, message: str):
+    """Stop before any work: one line on stderr naming the option, exit status 2 (a usage error)."""
+    errors.print(f"Error: {option}: {' '.join(message.split())}", markup=False, highlight=False, soft_wrap=True)
+    raise typer.Exit(2)
+
+
+def _check_out(out: Path | None, option: str = "--out") -> None:
+    """``out`` must be a directory or creatable as one, and writable; checked before the work, not after it."""
+    if out is None:
+        return
+    if out.exists() and not out.is_dir():
+        _fail(option, f"{out} is a file, not a directory")
+    existing = out
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        _fail(option, f"{out} lies under {existing}, which is a file")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        _fail(option, f"cannot write under {existing} (permission denied)")
+
+
+def _check_objects(spec: str, option: str = "--objects") -> None:
+    """Load a folder of objects up front, so that a bad one stops the command before training."""
+    if spec in ("paper", "fashion-mnist"):
+        return
+    from cortexdev.experiments.wwn import load_objects
+
+    try:
+        load_objects(spec)
+    except ValueError as error:
+        _fail(option, str(error))
 
 
 @contextmanager
@@ -61,6 +95,7 @@ def _show(summary, title: str | None = None) -> None:
 def _run(experiment, report, config, out: Path, title: str | None = None, then=None) -> None:
     """``experiment.run(config)`` under a progress bar (then ``then(result, progress)``), ``report.write`` into
     ``out``, and ``report.summary`` printed."""
+    _check_out(out)
     with _progress_bar() as progress:
         result = experiment.run(config, progress=progress)
         if then is not None:
@@ -128,6 +163,8 @@ def wwn(
     """Where-What Network: attention and recognition in natural backgrounds (§5.8)."""
     from cortexdev.experiments.wwn import Config
 
+    _check_out(out)
+    _check_objects(objects)
     network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, network=network)
     _run_wwn(config, out, variant_epochs=variants)
@@ -159,14 +196,20 @@ def wwn_validate(
     from cortexdev.experiments.wwn import Config, validate
     from cortexdev.experiments.wwn_report import validation_summary, write_validation
 
+    _check_out(out)
+    _check_objects(objects)
     config = Config(epochs=epochs, objects=objects, seed=seed,
                     network=_network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain))
     chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]
+    if chosen is not None:
+        from cortexdev.data import natural_image_names
+
+        unknown = sorted(set(chosen) - set(natural_image_names("train")))
+        if unknown or not chosen:
+            _fail("--photographs", f"expected names among the training photographs {natural_image_names('train')}, "
+                                   f"got {unknown or photographs!r}")
     with _progress_bar() as progress:
-        try:
-            scores = validate(config, chosen, progress)
-        except ValueError as error:
-            raise typer.BadParameter(str(error), param_hint="--photographs") from None
+        scores = validate(config, chosen, progress)
     _show(validation_summary(config, scores))
     if out is not None:
         console.print(f"wrote {write_validation(config, scores, out)}")
@@ -278,6 +321,7 @@ def navigation_collect(
     from cortexdev.experiments.navigation_report import collect_summary
     from cortexdev.navigation.collect import Config, collect
 
+    _check_out(out)
     config = Config(n_tracks=tracks, n_steps=steps, seed=seed, noise_std=noise)
     with _progress_bar() as progress:
         progress(0, tracks * steps, "driving")
@@ -334,6 +378,12 @@ def navigation_table(
     """Table 2.1: heading error of IHDR and LBIHDR agents beside ridge and CNN peers; Figs. 2.9-2.11."""
     from cortexdev.experiments.navigation import Config
 
+    if recordings is not None:
+        found = len(list(recordings.glob("track_*.npz"))) if recordings.is_dir() else 0
+        if not recordings.is_dir():
+            _fail("--recordings", f"{recordings} is not a folder of recorded tracks (cortexdev navigation collect)")
+        if found < tracks:
+            _fail("--recordings", f"{recordings} holds {found} recorded tracks (track_*.npz), but --tracks is {tracks}")
     config = Config(n_tracks=tracks, n_steps=steps, n_test_tracks=test_tracks, seed=seed, cnn=cnn,
                     recordings=None if recordings is None else str(recordings), n_drive_tracks=drive_tracks,
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,

@@ -111,7 +111,12 @@ def load_objects(spec: str, size: int = 21, seed: int = 0):
         raise ValueError(f"the folder {folder} must hold at least two images, found {len(files)}")
     objects, masks = [], []
     for f in files:
-        image = skio.imread(f)
+        try:
+            image = skio.imread(f)
+        except Exception as error:  # each image library raises its own types for a file it cannot decode
+            raise ValueError(f"cannot read {f} as an image ({type(error).__name__}: {error})") from None
+        if image.ndim not in (2, 3) or min(image.shape[:2]) < 2:
+            raise ValueError(f"{f} is not a 2-D image (shape {image.shape})")
         if image.ndim == 3 and image.shape[2] == 4:
             image = rgba2rgb(image)
         if image.ndim == 3:

@@ -1,0 +1,54 @@
+"""Bad command-line input stops the command before any work: exit status 2 and one line naming the option."""
+
+import time
+
+import pytest
+from typer.testing import CliRunner
+
+from cortexdev.cli import app
+
+
+@pytest.fixture()
+def places(tmp_path):
+    (tmp_path / "a_file").write_text("not a folder")
+    texts = tmp_path / "texts"
+    texts.mkdir()
+    for name in ("a.txt", "b.txt"):
+        (texts / name).write_text("hello")
+    fakes = tmp_path / "fakes"
+    fakes.mkdir()
+    for name in ("a.png", "b.png"):
+        (fakes / name).write_text("not a png")
+    return tmp_path
+
+
+CASES = [
+    (["wwn", "--objects", "{tmp}/missing"], "--objects"),
+    (["wwn", "--objects", "{tmp}/texts"], "--objects"),
+    (["wwn", "--objects", "{tmp}/fakes"], "--objects"),
+    (["wwn", "--objects", "{tmp}/a_file"], "--objects"),
+    (["wwn", "--epochs", "1", "--out", "{tmp}/a_file"], "--out"),
+    (["wwn", "--out", "{tmp}/a_file/under"], "--out"),
+    (["wwn-validate", "--objects", "{tmp}/missing"], "--objects"),
+    (["wwn-validate", "--photographs", "nowhere"], "--photographs"),
+    (["demo", "--out", "{tmp}/a_file"], "--out"),
+    (["filters", "--out", "{tmp}/a_file"], "--out"),
+    (["pathway", "--out", "{tmp}/a_file"], "--out"),
+    (["trees", "--out", "{tmp}/a_file"], "--out"),
+    (["navigation", "collect", "--out", "{tmp}/a_file"], "--out"),
+    (["navigation", "table", "--recordings", "{tmp}/missing"], "--recordings"),
+    (["navigation", "table", "--recordings", "{tmp}/texts"], "--recordings"),
+    (["navigation", "drive", "--out", "{tmp}/a_file/under"], "--out"),
+]
+
+
+@pytest.mark.parametrize("args, option", CASES, ids=[" ".join(a) for a, _ in CASES])
+def test_bad_option_exits_2_with_one_line_before_any_work(places, args, option):
+    args = [a.format(tmp=places) for a in args]
+    start = time.perf_counter()
+    result = CliRunner().invoke(app, args)
+    assert time.perf_counter() - start < 20, "the command worked before it checked its options"
+    assert result.exit_code == 2, result.output
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"Error: {option}: "), result.output
+    assert not (places / "runs").exists()
