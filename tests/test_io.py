@@ -312,10 +312,11 @@ def cortexdev_learner(module):
     return register(cls)
 
 
-def test_unregistered_cortexdev_class_is_imported_then_found(tmp_path, monkeypatch):
+def test_unregistered_class_of_a_learner_module_is_imported_then_found(tmp_path, monkeypatch):
     cls = cortexdev_learner("cortexdev.remote_module")
     save(cls(size=4), tmp_path / "remote.st")
     monkeypatch.delitem(cortexdev.io._REGISTRY, "cortexdev.remote_module.Remote")
+    monkeypatch.setattr(cortexdev.io, "LEARNER_MODULES", (*cortexdev.io.LEARNER_MODULES, "cortexdev.remote_module"))
     imported = []
 
     def import_module(name):
@@ -400,3 +401,236 @@ def test_nothing_is_pickled(saved, monkeypatch):
 
 def test_docstring_examples_run():
     assert doctest.testmod(cortexdev.io, optionflags=doctest.NORMALIZE_WHITESPACE).failed == 0
+
+
+# ---------------------------------------------------------------- files written by a tamperer (issue 15)
+def tampered(path, edit_params=None, edit_state=None, tensors=None):
+    """Rewrite the file at ``path`` as a tamperer would: metadata or tensors edited, the checksum recomputed."""
+    with safetensors.safe_open(path, framework="numpy") as handle:
+        metadata = handle.metadata()
+        stored = {name: handle.get_tensor(name) for name in handle.keys()}
+    stored.update(tensors or {})
+    for key, edit in (("params", edit_params), ("state", edit_state)):
+        if edit is not None:
+            tree = json.loads(metadata[key])
+            edit(tree)
+            metadata[key] = json.dumps(tree)
+    metadata["checksum"] = cortexdev.io._checksum(metadata, stored)
+    safetensors.numpy.save_file(stored, path, metadata=metadata)
+
+
+def small_wwn():
+    from cortexdev.wwn import WhereWhatNetwork
+
+    rng = np.random.default_rng(0)
+    net = WhereWhatNetwork(n_types=2, input_size=8, object_size=5, v2_depth=1, pp_grid=(2, 2), it_grid=(2, 2),
+                           n_iterations=1, random_state=0)
+    return net.partial_fit(rng.random((3, 8, 8)), rng.integers(0, 4, (3, 2)), np.array([0, 1, 0]))
+
+
+def test_a_wwn_whose_crs_is_a_row_short_is_refused_naming_the_array(tmp_path):
+    path = tmp_path / "wwn.st"
+    save(small_wwn(), path)
+    crs = load(path).v2_crs_
+
+    def shorten(state):
+        state["v2_crs_"]["shape"][0] -= 1
+
+    tampered(path, edit_state=shorten, tensors={"v2_crs_": np.ascontiguousarray(crs[:-1])})
+    with pytest.raises(ValueError, match=r"v2_crs_ must be a float64 array of shape \(16, 64\), got float64 of shape \(15, 64\)"):
+        load(path)
+
+
+def test_a_nested_learner_is_checked_and_named(tmp_path):
+    from cortexdev.pathway import SensorimotorPathway
+
+    X = np.random.default_rng(0).random((12, 3)) + np.arange(12)[:, None] % 2
+    path = tmp_path / "pathway.st"
+    save(SensorimotorPathway(grid=(2, 2), sparse_coding=False).fit(X, np.arange(12) % 2), path)
+
+    def age_zero(state):
+        state["layer2_"]["state"]["ages_"]["tensor"] = "layer2_.ages_"
+
+    tampered(path, edit_state=age_zero, tensors={"layer2_.ages_": np.array([1, 0, 3, 2], dtype=np.int64)})
+    with pytest.raises(ValueError, match=r"layer2_ \(InPlaceLayer\).*ages_ must hold values in \[1, "):
+        load(path)
+
+
+def test_a_tree_whose_child_index_points_past_the_nodes_is_refused(tmp_path):
+    from cortexdev.tree import LBIHDRClassifier
+
+    X = np.random.default_rng(0).random((40, 2))
+    model = LBIHDRClassifier(n_clusters=2, capacity=4, random_state=0).fit(X, X[:, 0] > 0.5)
+    path = tmp_path / "tree.st"
+    save(model, path)
+    internal = next(i for i, node in enumerate(model.tree_.nodes_) if not node.is_leaf)
+    name = f"tree_.nodes_.{internal}.children_"
+    children = model.tree_.nodes_[internal].children_.copy()
+    children[0] = len(model.tree_.nodes_)
+    tampered(path, tensors={name: children})
+    with pytest.raises(ValueError, match=rf"nodes_\[{internal}\].children_ holds {children[0]}"):
+        load(path)
+
+
+def test_a_forged_size_is_refused_before_the_constructor_allocates_it(tmp_path, monkeypatch):
+    from cortexdev.plasticity import AmnesicMeanCovariance
+
+    path = tmp_path / "acc.st"
+    save(AmnesicMeanCovariance(2).update(np.ones((3, 2))), path)
+    tampered(path, edit_params=lambda params: params.update(n_features=10**6))  # a 7.3 TiB covariance
+    constructed = []
+    monkeypatch.setattr(AmnesicMeanCovariance, "__init__", lambda self, *a, **k: constructed.append(a or k))
+    with pytest.raises(ValueError, match=r"mean_ must be a float64 array of shape \(1000000,\), got float64 of shape \(2,\)"):
+        load(path)
+    assert constructed == []
+
+
+@pytest.mark.parametrize("declared", [[2**40, 3], [0, 2**40]])
+def test_a_declared_shape_larger_than_the_file_is_refused(saved, declared):
+    _, path, _ = saved
+    size = path.stat().st_size
+
+    def forge(state):
+        state["weights_"]["shape"] = declared
+
+    tampered(path, edit_state=forge, tensors={"weights_": np.zeros(declared if declared[0] == 0 else (0, 3))})
+    with pytest.raises(ValueError, match=rf"shape \[.*\] is not a list of sizes from 0 to the file's \d+ bytes"):
+        load(path)
+    assert size < 2**40
+
+
+@pytest.mark.parametrize("depth", [cortexdev.io.MAX_NESTING + 1, 500, 100_000])
+def test_metadata_nested_too_deep_is_refused_before_parsing(saved, depth):
+    _, path, _ = saved
+    with safetensors.safe_open(path, framework="numpy") as handle:
+        metadata = handle.metadata()
+        stored = {name: handle.get_tensor(name) for name in handle.keys()}
+    metadata["state"] = metadata["state"][:-1] + ', "deep_": ' + "[" * depth + "1" + "]" * depth + "}"
+    metadata["checksum"] = cortexdev.io._checksum(metadata, stored)
+    safetensors.numpy.save_file(stored, path, metadata=metadata)
+    with pytest.raises(ValueError, match=f"nested more than {cortexdev.io.MAX_NESTING} levels"):
+        load(path)
+
+
+def test_brackets_inside_strings_do_not_count_as_nesting(tmp_path):
+    model = Network(name="[" * 1000 + '\\"{' * 100).fit(np.ones((2, 3)))
+    save(model, tmp_path / "brackets.st")
+    assert load(tmp_path / "brackets.st").name == model.name
+
+
+def test_every_registered_learner_module_is_on_the_fixed_import_list():
+    import pathlib
+
+    import cortexdev
+
+    root = pathlib.Path(cortexdev.__file__).parent
+    registering = {
+        ".".join(("cortexdev", *path.relative_to(root).with_suffix("").parts))
+        for path in root.rglob("*.py")
+        if "\n@register" in path.read_text()
+    }
+    assert registering
+    for module in registering:
+        assert any(module == owner or module.startswith(owner + ".") for owner in cortexdev.io.LEARNER_MODULES), module
+
+
+@pytest.mark.parametrize("name", ["cortexdev.cli.app", "cortexdev.navigation.env.RoadEnv", "cortexdev.experiments.wwn.Config"])
+def test_a_class_name_off_the_list_imports_nothing(saved, monkeypatch, name):
+    _, path, _ = saved
+    with safetensors.safe_open(path, framework="numpy") as handle:
+        metadata = handle.metadata()
+        stored = {key: handle.get_tensor(key) for key in handle.keys()}
+    metadata["class"] = name
+    metadata["checksum"] = cortexdev.io._checksum(metadata, stored)
+    safetensors.numpy.save_file(stored, path, metadata=metadata)
+    monkeypatch.setattr(cortexdev.io.importlib, "import_module", pytest.fail)
+    with pytest.raises(ValueError, match=f"'{name}' is not registered"):
+        load(path)
+
+
+def test_a_fresh_process_loads_every_learner_through_the_fixed_list(tmp_path):
+    import subprocess
+    import sys
+
+    from cortexdev.layers import InPlaceLayer
+
+    save(InPlaceLayer(grid=(2, 2), n_inputs=3, random_state=0).initialize(), tmp_path / "layer.st")
+    code = ("import sys, cortexdev.io as io; model = io.load(sys.argv[1]); "
+            "print(type(model).__name__, 'cortexdev.cli' in sys.modules, 'gymnasium' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "layer.st")], capture_output=True, text=True,
+                         env={**os.environ, "OPENBLAS_NUM_THREADS": "1"}, check=True)
+    assert out.stdout.split() == ["InPlaceLayer", "False", "False"]
+
+
+def test_a_save_killed_mid_write_leaves_a_temporary_that_the_next_save_removes(saved):
+    import subprocess
+    import sys
+
+    model, path, before = saved
+    code = ("import os, signal, sys, numpy as np, test_io; "
+            "os.fsync = lambda fd: os.kill(os.getpid(), signal.SIGKILL); "
+            "test_io.save(test_io.make_network(), sys.argv[1])")
+    killed = subprocess.run([sys.executable, "-c", code, str(path)], cwd=os.path.dirname(__file__),
+                            env={**os.environ, "OPENBLAS_NUM_THREADS": "1"}, capture_output=True)
+    assert killed.returncode == -9, killed.stderr.decode()
+    import re
+
+    debris = [name for name in os.listdir(path.parent) if name != path.name]
+    assert len(debris) == 1 and re.fullmatch(rf"\.{path.name}\.\d+\.[0-9a-f]{{16}}\.tmp", debris[0]), debris
+    assert path.read_bytes() == before
+    save(model, path)
+    assert os.listdir(path.parent) == [path.name]
+
+
+def test_a_temporary_of_a_live_process_is_left_alone(saved):
+    model, path, _ = saved
+    live = path.parent / f".{path.name}.{os.getpid()}.{'0' * 16}.tmp"
+    live.write_bytes(b"being written")
+    save(model, path)
+    assert live.exists()
+
+
+@pytest.mark.parametrize("interrupt", [KeyboardInterrupt, SystemExit, MemoryError])
+def test_an_interrupted_save_removes_its_temporary(saved, monkeypatch, interrupt):
+    model, path, before = saved
+
+    def fail(*args, **kwargs):
+        raise interrupt()
+
+    monkeypatch.setattr(os, "fsync", fail)
+    with pytest.raises(interrupt):
+        save(model, path)
+    assert path.read_bytes() == before
+    assert os.listdir(path.parent) == [path.name]
+
+
+def test_an_overwritten_file_keeps_its_permissions(saved):
+    model, path, _ = saved
+    os.chmod(path, 0o600)
+    save(model, path)
+    assert path.stat().st_mode & 0o777 == 0o600
+
+
+def test_saving_through_a_symlink_replaces_its_target_and_keeps_the_link(saved, tmp_path):
+    model, path, _ = saved
+    link = tmp_path / "elsewhere" / "link.st"
+    link.parent.mkdir()
+    link.symlink_to(path)
+    model.loss_ = 0.75
+    save(model, link)
+    assert link.is_symlink() and os.readlink(link) == str(path)
+    assert load(path).loss_ == 0.75
+    assert sorted(os.listdir(path.parent)) == ["elsewhere", path.name] and os.listdir(link.parent) == ["link.st"]
+
+
+def test_the_directory_is_flushed_after_the_rename(saved, monkeypatch):
+    import stat
+
+    model, path, _ = saved
+    calls = []
+    replace, fsync = os.replace, os.fsync
+    monkeypatch.setattr(os, "replace", lambda *args: (calls.append("replace"), replace(*args))[1])
+    monkeypatch.setattr(os, "fsync", lambda fd: (calls.append("dir" if stat.S_ISDIR(os.fstat(fd).st_mode) else "file"),
+                                                 fsync(fd))[1])
+    save(model, path)
+    assert calls == ["file", "replace", "dir"]

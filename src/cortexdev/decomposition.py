@@ -25,7 +25,7 @@ from numba import njit
 from sklearn.base import BaseEstimator, ClassNamePrefixFeaturesOutMixin, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from cortexdev._checks import check_schedule, is_int
+from cortexdev._checks import check_array, check_finite_scale, check_int, check_schedule, is_int, unchanged_on_error
 from cortexdev.io import register
 from cortexdev.plasticity import learning_rate
 
@@ -117,6 +117,8 @@ class CCIPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
     rate Phi of :mod:`cortexdev.plasticity` at the component's age n_i = n - i
     (n = samples seen). No covariance matrix is formed: one update costs
     O(n_components * n_features). The mean is the plain running mean.
+    X must be finite with every |value| <= 1e75 (``cortexdev._checks.MAX_MAGNITUDE``),
+    so that |v|^2 ~ x^4 stays finite; a rejected call changes nothing.
 
     Parameters
     ----------
@@ -164,8 +166,11 @@ class CCIPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
     def partial_fit(self, X, y=None):
         """Update the estimates with the samples of X, one at a time, in order."""
         first = not hasattr(self, "components_")
-        X = validate_data(self, X, reset=first, dtype=np.float64)
-        k = self._check_params(X.shape[1])
+        with unchanged_on_error(self):
+            X = check_finite_scale("X", validate_data(self, X, reset=first, dtype=np.float64))
+            k = self._check_params(X.shape[1])
+            if not first and k != self.n_components_:
+                raise ValueError(f"n_components={self.n_components!r}, but the model was built with {self.n_components_}")
         if first:
             V = np.zeros((k, X.shape[1]))
             mean = np.zeros(X.shape[1])
@@ -186,15 +191,16 @@ class CCIPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
         return self
 
     def fit(self, X, y=None):
-        """Forget everything learned, then :meth:`partial_fit` on X."""
-        for name in ("components_", "explained_variance_", "mean_", "n_samples_seen_", "n_components_", "n_features_in_"):
-            self.__dict__.pop(name, None)
-        return self.partial_fit(X, y)
+        """Forget everything learned, then :meth:`partial_fit` on X; a rejected call forgets nothing."""
+        with unchanged_on_error(self):
+            for name in ("components_", "explained_variance_", "mean_", "n_samples_seen_", "n_components_", "n_features_in_"):
+                self.__dict__.pop(name, None)
+            return self.partial_fit(X, y)
 
     def transform(self, X):
         """Project X onto the components: ``(X - mean_) @ components_.T``."""
         check_is_fitted(self)
-        X = validate_data(self, X, reset=False, dtype=np.float64)
+        X = check_finite_scale("X", validate_data(self, X, reset=False, dtype=np.float64))
         return (X - self.mean_) @ self.components_.T
 
     def inverse_transform(self, X):
@@ -206,6 +212,40 @@ class CCIPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
                 f"expected an array of shape (n_samples, {self.components_.shape[0]}), got {X.shape}"
             )
         return X @ self.components_ + self.mean_
+
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid and the estimates fit them (:func:`cortexdev.io.load`).
+
+        Checks ``schedule`` and ``n_components`` and, once fitted:
+        ``n_features_in_`` >= 1, ``n_components_`` the components kept (
+        ``n_components``, or ``n_features_in_`` for None), ``components_``
+        (n_components_, n_features_in_), ``explained_variance_``
+        (n_components_,) >= 0 and ``mean_`` (n_features_in_,), all finite
+        float64, ``n_samples_seen_`` an int >= 1, and ``feature_names_in_``
+        (if any) n_features_in_ strings.
+        """
+        state = vars(self)
+        names = ("components_", "explained_variance_", "mean_", "n_samples_seen_", "n_components_", "n_features_in_")
+        learned = [name for name in names if name in state]
+        if not learned:
+            check_schedule(self.schedule)
+            if self.n_components is not None:
+                check_int("n_components", self.n_components, low=1)
+            return
+        if len(learned) < len(names):
+            raise ValueError(f"the estimator holds {', '.join(learned)} but not all of {', '.join(names)}")
+        d = check_int("n_features_in_", self.n_features_in_, low=1)
+        k = self._check_params(d)
+        if self.n_components_ != k:
+            raise ValueError(f"n_components_ must be {k} (n_components={self.n_components!r}), got {self.n_components_!r}")
+        check_array("components_", self.components_, np.float64, (k, d))
+        check_array("explained_variance_", self.explained_variance_, np.float64, (k,), low=0.0)
+        check_array("mean_", self.mean_, np.float64, (d,))
+        check_int("n_samples_seen_", self.n_samples_seen_, low=1)
+        feature_names = state.get("feature_names_in_")
+        if feature_names is not None and (type(feature_names) is not np.ndarray or feature_names.shape != (d,)
+                                          or not all(isinstance(name, str) for name in feature_names)):
+            raise ValueError(f"feature_names_in_ must be {d} strings, got {feature_names!r}")
 
     @property
     def _n_features_out(self):

@@ -48,6 +48,27 @@ dtype. Object arrays are encoded element by element in the JSON.
 Not kept: object identity (a value referenced twice loads as two copies),
 private attributes other than generators, a generator's seed sequence
 (``spawn`` after loading differs).
+
+What a file can and cannot do
+-----------------------------
+The checksum detects corruption, not tampering: it is unkeyed, and anyone who
+edits a file can recompute it. So :func:`load` validates what it reads:
+
+- every JSON entry is nested at most ``MAX_NESTING`` levels deep, and every
+  declared size (an array's shape) is at most the file's length in bytes, both
+  checked before anything is built from them;
+- classes come from the registry of :func:`register`-ed classes only; a name
+  it lacks makes load import the one module of ``LEARNER_MODULES`` (a fixed
+  list, the modules that define cortexdev's saved learners) that owns it, and
+  no other module, whatever the file names;
+- a learner class may define ``_check_state(self)``, which raises ValueError
+  or TypeError unless the learned state fits the parameters and the arrays fit
+  each other (shapes, dtypes, index ranges, finiteness). Load calls it on each
+  learner, nested ones first, with the parameters and state set and before
+  ``cls(**params)`` runs, so that a forged size never reaches an allocation.
+
+Any failure is a ValueError naming the file and, for a state that does not
+fit, the learner, the array, what was expected and what came.
 """
 
 from __future__ import annotations
@@ -59,18 +80,44 @@ import importlib
 import json
 import math
 import os
-import secrets
+import re
 
 import numpy as np
 import safetensors
 import safetensors.numpy
 
-__all__ = ["FORMAT_VERSION", "load", "register", "save"]
+from cortexdev._files import write_atomic
+
+__all__ = [
+    "FORMAT_VERSION", "LEARNER_MODULES", "MAX_NESTING", "load",
+    "register", "save",
+]
 
 FORMAT = "cortexdev"
 FORMAT_VERSION = 1
 _SUPPORTED_VERSIONS = (1,)
 _CHECKED_KEYS = ("format", "format_version", "class", "params", "state")
+
+MAX_NESTING = 64
+"""Deepest nesting of JSON arrays and objects that :func:`load` reads (a saved navigation agent reaches 13)."""
+LEARNER_MODULES = (
+    "cortexdev.decomposition",
+    "cortexdev.layers",
+    "cortexdev.motivation",
+    "cortexdev.navigation.agent",
+    "cortexdev.pathway.filters",
+    "cortexdev.pathway.network",
+    "cortexdev.pathway.sparse",
+    "cortexdev.plasticity",
+    "cortexdev.tree.estimators",
+    "cortexdev.tree.node",
+    "cortexdev.tree.statistics",
+    "cortexdev.tree.tree",
+    "cortexdev.wwn.network",
+)
+"""The modules whose import registers cortexdev's saved classes: the only ones :func:`load` imports."""
+_JSON_STRING = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"')
+_JSON_BRACKETS = re.compile(r"[\[\]{}]")
 
 _REGISTRY: dict[str, type] = {}
 
@@ -129,10 +176,16 @@ def register(cls: type) -> type:
 def save(model, path) -> None:
     """Write a registered learner, hyperparameters and learned state, to one file.
 
-    The file is written to a temporary file in the same directory and then
-    moved over ``path`` with ``os.replace``: a save that fails leaves an
-    existing file at ``path`` untouched. See the module docstring for the
-    layout.
+    The file is written to a temporary file in the same directory, flushed to
+    disk, and moved over ``path`` with ``os.replace``; then the directory is
+    flushed, so the new name survives a crash. A save that fails leaves an
+    existing file at ``path`` untouched and removes its temporary file; one
+    killed outright leaves it behind (``.NAME.PID.HEX.tmp``), and the next
+    save to the same path removes every such file whose process has ended.
+    A file that is overwritten keeps its permissions (a new one gets those of
+    the umask), and a ``path`` that is a symbolic link is written through: the
+    file it points at is replaced, the link stays. See the module docstring
+    for the layout.
 
     Parameters
     ----------
@@ -177,15 +230,17 @@ def save(model, path) -> None:
         "state": json.dumps(entry["state"], allow_nan=False),
     }
     metadata["checksum"] = _checksum(metadata, tensors)
-    _write_atomic(os.fsdecode(os.fspath(path)), safetensors.numpy.save(tensors, metadata))
+    write_atomic(os.fsdecode(os.fspath(path)), safetensors.numpy.save(tensors, metadata))
 
 
 def load(path):
     """Re-create a learner saved by :func:`save`; nothing is unpickled.
 
-    Only classes recorded by :func:`register` are instantiated. A recorded
-    class whose name starts with ``cortexdev.`` and that is not registered
-    yet has its module imported first, which registers it.
+    Only classes recorded by :func:`register` are instantiated. A class that
+    is not registered yet and whose module is one of ``LEARNER_MODULES`` has
+    that module imported first, which registers it; no other module is ever
+    imported. Each learner's state is checked by its ``_check_state`` before
+    the learner is built (see the module docstring).
 
     Parameters
     ----------
@@ -205,8 +260,10 @@ def load(path):
     ValueError
         If the file is not a safetensors file, is truncated or corrupted
         (checksum mismatch), is not a cortexdev model, was written by an
-        unsupported format version, or names a class that is not registered.
-        The message names the file.
+        unsupported format version, names a class that is not registered, is
+        nested deeper than ``MAX_NESTING``, declares a size larger than the
+        file, or holds a state that does not fit its learner. The message
+        names the file.
 
     Examples
     --------
@@ -230,13 +287,17 @@ def load(path):
     if _checksum(metadata, tensors) != metadata["checksum"]:
         raise ValueError(f"cannot load '{path}': checksum mismatch, the file is corrupted")
     try:
+        for key in ("params", "state"):
+            _check_nesting(metadata[key], key)
         node = {
             "class": metadata["class"],
             "params": json.loads(metadata["params"]),
             "state": json.loads(metadata["state"]),
         }
-        return _Decoder(tensors).learner(node)
-    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as error:
+        return _Decoder(tensors, os.path.getsize(path)).learner(node, "")
+    # OverflowError: an integer too large for its place (a generator's state, a dtype); MemoryError: a
+    # constructor that allocates from a parameter its class does not bound (the sizes load checks cannot).
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError, OverflowError, MemoryError) as error:
         raise ValueError(f"cannot load '{path}': {error}") from error
 
 
@@ -259,6 +320,15 @@ def _checked_header(metadata: dict[str, str] | None, path: str) -> dict[str, str
     return metadata
 
 
+def _check_nesting(text: str, key: str) -> None:
+    """ValueError if the JSON ``text`` nests arrays and objects deeper than ``MAX_NESTING`` (before parsing it)."""
+    depth = 0
+    for bracket in _JSON_BRACKETS.findall(_JSON_STRING.sub("", text)):
+        depth += 1 if bracket in "[{" else -1
+        if depth > MAX_NESTING:
+            raise ValueError(f"the {key} metadata is nested more than {MAX_NESTING} levels deep")
+
+
 def _checksum(metadata: dict[str, str], tensors: dict[str, np.ndarray]) -> str:
     # Each item is framed as a JSON array, so no two different files hash the same byte stream.
     digest = hashlib.sha256()
@@ -269,23 +339,6 @@ def _checksum(metadata: dict[str, str], tensors: dict[str, np.ndarray]) -> str:
         digest.update(json.dumps([name, array.dtype.str, list(array.shape)]).encode())
         digest.update(array)
     return digest.hexdigest()
-
-
-def _write_atomic(path: str, data: bytes) -> None:
-    directory, name = os.path.split(path)
-    temporary = os.path.join(directory, f".{name}.{secrets.token_hex(8)}.tmp")
-    # os.open with mode 0o666 lets the umask decide the permissions, as open() would.
-    descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
-    try:
-        with os.fdopen(descriptor, "wb") as file:
-            file.write(data)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(temporary)
-        raise
 
 
 def _class_name(cls: type) -> str:
@@ -404,34 +457,55 @@ class _Encoder:
 
 
 class _Decoder:
-    """Inverse of :class:`_Encoder`; raises KeyError/TypeError/ValueError on a malformed node."""
+    """Inverse of :class:`_Encoder`; raises KeyError/TypeError/ValueError on a malformed node.
 
-    def __init__(self, tensors: dict[str, np.ndarray]):
+    ``limit`` is the file's length in bytes: no declared size may exceed it.
+    """
+
+    def __init__(self, tensors: dict[str, np.ndarray], limit: int):
         self.tensors = tensors
+        self.limit = limit
 
-    def learner(self, node: dict):
+    def learner(self, node: dict, path: str):
         cls = _resolve(node["class"], "learner")
         # A parameter added after a file was written takes the value the model then had, not today's default.
         params = {**getattr(cls, "_params_before_saved", {}),
-                  **{key: self.value(item) for key, item in node["params"].items()}}
-        model = cls(**params)
+                  **{key: self.value(item, _join(path, f"params.{key}")) for key, item in node["params"].items()}}
+        state = {}
         for key, item in node["state"].items():
-            value = self.value(item)
+            value = self.value(item, _join(path, key))
             if not _is_state(key, value):
                 raise ValueError(f"{key!r} is not a state attribute name")
+            state[key] = value
+        check = getattr(cls, "_check_state", None)
+        if check is not None:
+            # Checked as the learner will be, but before its constructor can allocate from a forged parameter.
+            unbuilt = cls.__new__(cls)
+            vars(unbuilt).update(params)
+            vars(unbuilt).update(state)
+            try:
+                check(unbuilt)
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"{path or 'the model'} ({cls.__qualname__}) does not hold a valid state: {error}") from error
+        model = cls(**params)
+        for key, value in state.items():
             setattr(model, key, value)
         return model
 
-    def value(self, node):
+    def value(self, node, path: str):
         if node is None or type(node) in (bool, int, float, str):
             return node
         if type(node) is list:
-            return [self.value(item) for item in node]
+            return [self.value(item, _join(path, i)) for i, item in enumerate(node)]
         kind = node["$type"]
         if kind == "tuple":
-            return tuple(self.value(item) for item in node["items"])
+            return tuple(self.value(item, _join(path, i)) for i, item in enumerate(node["items"]))
         if kind == "dict":
-            return {self.value(key): self.value(item) for key, item in node["items"]}
+            items = {}
+            for i, (key, item) in enumerate(node["items"]):
+                key = self.value(key, f"{path}.#{i}.key")
+                items[key] = self.value(item, _join(path, key if type(key) is str else f"#{i}"))
+            return items
         if kind == "float":
             if node["value"] not in ("inf", "-inf", "nan"):
                 raise ValueError(f"bad non-finite float {node['value']!r}")
@@ -442,25 +516,34 @@ class _Decoder:
             return self._array(node)[()]
         if kind == "object_array":
             items = node["items"]
+            shape = self._shape(node, path)
             array = np.empty(len(items), dtype=object)
             for i, item in enumerate(items):
-                array[i] = self.value(item)
-            return array.reshape(node["shape"])
+                array[i] = self.value(item, _join(path, i))
+            return array.reshape(shape)
         if kind == "generator":
-            state = self.value(node["state"])
+            state = self.value(node["state"], _join(path, "state"))
             bit_generator = _BIT_GENERATORS[state["bit_generator"]]()
             bit_generator.state = state
             return np.random.Generator(bit_generator)
         if kind == "dataclass":
             cls = _resolve(node["class"], "dataclass")
-            return cls(**{key: self.value(item) for key, item in node["fields"].items()})
+            return cls(**{key: self.value(item, _join(path, key)) for key, item in node["fields"].items()})
         if kind == "learner":
-            return self.learner(node)
+            return self.learner(node, path)
         raise ValueError(f"unknown value type {kind!r}")
+
+    def _shape(self, node: dict, where: str) -> tuple[int, ...]:
+        """The declared shape of an array node: integers from 0 to the file's length in bytes."""
+        shape = node["shape"]
+        if type(shape) is not list or any(type(size) is not int or not 0 <= size <= self.limit for size in shape):
+            raise ValueError(f"{where}: shape {shape!r} is not a list of sizes from 0 to the file's {self.limit} bytes")
+        return tuple(shape)
 
     def _array(self, node: dict) -> np.ndarray:
         tensor = self.tensors[node["tensor"]]
-        dtype, shape = np.dtype(node["dtype"]), tuple(node["shape"])
+        shape = self._shape(node, f"tensor {node['tensor']!r}")
+        dtype = np.dtype(node["dtype"])
         if dtype.kind not in _ARRAY_KINDS:
             raise ValueError(f"tensor {node['tensor']!r}: unsupported dtype {dtype}")
         if dtype in _NATIVE_DTYPES:
@@ -472,10 +555,14 @@ class _Decoder:
         return tensor.view(dtype).reshape(shape)
 
 
-def _resolve(name: str, kind: str) -> type:
-    """The registered class ``name``, importing its cortexdev module if needed."""
-    if name not in _REGISTRY and name.startswith("cortexdev."):
-        _import_owner(name)
+def _resolve(name, kind: str) -> type:
+    """The registered class ``name``, importing its module first if that is one of ``LEARNER_MODULES``."""
+    if type(name) is not str:
+        raise ValueError(f"a class name must be a string, got {name!r}")
+    if name not in _REGISTRY:
+        owners = [module for module in LEARNER_MODULES if name.startswith(module + ".")]
+        if owners:
+            importlib.import_module(max(owners, key=len))
     cls = _REGISTRY.get(name)
     if cls is None:
         raise ValueError(f"class {name!r} is not registered with cortexdev.io.register")
@@ -484,18 +571,3 @@ def _resolve(name: str, kind: str) -> type:
     if kind == "learner" and not callable(getattr(cls, "get_params", None)):
         raise ValueError(f"class {name!r} is registered but is not a learner (no get_params)")
     return cls
-
-
-def _import_owner(name: str) -> None:
-    """Import the longest importable ``cortexdev.`` module prefix of a class name."""
-    parts = name.split(".")
-    for stop in range(len(parts) - 1, 0, -1):
-        module = ".".join(parts[:stop])
-        if not all(part.isidentifier() for part in parts[:stop]):
-            continue
-        try:
-            importlib.import_module(module)
-            return
-        except ModuleNotFoundError as error:
-            if not (error.name and (module == error.name or module.startswith(error.name + "."))):
-                raise

@@ -39,7 +39,7 @@ from typing import Protocol
 
 import numpy as np
 
-from cortexdev._checks import check_schedule, check_unit_interval, is_int
+from cortexdev._checks import MAX_COUNT, check_array, check_finite_scale, check_schedule, check_unit_interval, is_int
 from cortexdev.io import register
 from cortexdev.plasticity import learning_rate
 
@@ -194,6 +194,9 @@ class MotivationalSystem:
         below it (the Q-table grows to the largest id seen, 8 bytes per action
         and state, so an id is a memory request).
 
+    Rewards, next values and ``initial_value`` must be finite with |value| <= 1e75
+    (``cortexdev._checks.MAX_MAGNITUDE``); a rejected call changes nothing.
+
     Attributes
     ----------
     q_values_ : ndarray (n_states, n_actions)
@@ -290,6 +293,7 @@ class MotivationalSystem:
 
     def reward(self, value: float, action: int) -> None:
         """The teacher's reward r(t+1) for ``action`` taken at the queued states (§2.6 step 5)."""
+        self._check_params()
         self._check_fitted()
         value = _finite(value, "reward")
         _check_action(action, self.n_actions)
@@ -309,6 +313,7 @@ class MotivationalSystem:
 
     def update(self, states, action: int, reward: float, next_value: float) -> None:
         """Eq. 2.9 on Q(s, action) for every s in ``states``, each with its own step size Phi(n)."""
+        self._check_params()
         self._check_fitted()
         states = np.unique(self._known(states))
         _check_action(action, self.n_actions)
@@ -351,6 +356,42 @@ class MotivationalSystem:
             raise ValueError(f"state {int(states.max())} was never observed; {len(self.ages_)} states are known")
         return states
 
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid and the table fits them (:func:`cortexdev.io.load`).
+
+        Checks the parameters and, once a state was observed, for n states
+        (n <= ``max_states``): ``q_values_`` finite float64 (n, n_actions),
+        ``ages_`` and ``visits_`` int64 (n,) and ``action_updates_`` int64
+        (n, n_actions), all >= 0; ``queue_`` int64 of at most
+        ``n_neighbors`` state ids in [0, n); ``pending_`` None or (action in
+        [0, n_actions), finite reward) with a non-empty queue; the generator.
+        """
+        self._check_params()
+        state = vars(self)
+        names = ("q_values_", "ages_", "visits_", "action_updates_", "queue_", "pending_", "_rng")
+        present = [name for name in names if name in state]
+        if not present:
+            return
+        if len(present) < len(names):
+            raise ValueError(f"the system holds {', '.join(present)} but not all of {', '.join(names)}")
+        n = len(check_array("ages_", self.ages_, np.int64, (None,), low=0, high=MAX_COUNT))
+        if n > self.max_states:
+            raise ValueError(f"the table holds {n} states, more than max_states={self.max_states}")
+        check_array("q_values_", self.q_values_, np.float64, (n, self.n_actions))
+        check_array("visits_", self.visits_, np.int64, (n,), low=0, high=MAX_COUNT)
+        check_array("action_updates_", self.action_updates_, np.int64, (n, self.n_actions), low=0, high=MAX_COUNT)
+        queue = check_array("queue_", self.queue_, np.int64, (None,), low=0, high=n - 1)
+        if len(queue) > self.n_neighbors:
+            raise ValueError(f"queue_ holds {len(queue)} states, more than n_neighbors={self.n_neighbors}")
+        pending = self.pending_
+        if pending is not None:
+            if type(pending) is not tuple or len(pending) != 2 or not len(queue):
+                raise ValueError(f"pending_ must be None or (action, reward) awaiting a queued state, got {pending!r}")
+            _check_action(pending[0], self.n_actions)
+            _finite(pending[1], "pending_ reward")
+        if not isinstance(self._rng, np.random.Generator):
+            raise ValueError(f"_rng must be a numpy Generator, got {type(self._rng).__name__}")
+
     def _check_fitted(self) -> None:
         if not hasattr(self, "q_values_") or not len(self.queue_):
             raise ValueError("no state observed yet; call observe() first")
@@ -388,6 +429,7 @@ def _check_action(action, n_actions: int) -> None:
 
 
 def _finite(value, name: str) -> float:
+    """``value`` as a float, if it is a finite real number of magnitude at most ``MAX_MAGNITUDE``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
         raise ValueError(f"{name} must be a finite real number, got {value!r}")
-    return float(value)
+    return float(check_finite_scale(name, float(value)))

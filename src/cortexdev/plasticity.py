@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, vectorize
 
-from cortexdev._checks import is_int
+from cortexdev._checks import check_array, check_finite_scale, check_int, check_numeric, check_schedule, is_int
 from cortexdev.io import register
 
 __all__ = [
@@ -244,15 +244,40 @@ class AmnesicMeanCovariance:
     def get_params(self, deep: bool = False) -> dict:
         return {"n_features": self.n_features, "schedule": self.schedule, "covariance": self.covariance}
 
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid and the estimates fit them (:func:`cortexdev.io.load`).
+
+        Checks: ``n_features`` a positive int, ``covariance`` a bool,
+        ``schedule``; ``n_samples_seen_`` an int >= 0, ``mean_`` (n_features,)
+        and ``covariance_`` (n_features, n_features), or None without
+        ``covariance``, finite float64.
+        """
+        d = check_int("n_features", self.n_features, low=1)
+        if not isinstance(self.covariance, (bool, np.bool_)):
+            raise TypeError(f"covariance must be a bool, got {type(self.covariance).__name__}")
+        check_schedule(self.schedule)
+        check_int("n_samples_seen_", getattr(self, "n_samples_seen_", None))
+        check_array("mean_", getattr(self, "mean_", None), np.float64, (d,))
+        if self.covariance:
+            check_array("covariance_", getattr(self, "covariance_", None), np.float64, (d, d))
+        elif getattr(self, "covariance_", None) is not None:
+            raise ValueError(f"covariance_ must be None (covariance=False), got {type(self.covariance_).__name__}")
+
     def update(self, X) -> "AmnesicMeanCovariance":
-        """Fold in the rows of ``X`` (shape (n_samples, n_features) or (n_features,)) in order."""
-        X = np.asarray(X, dtype=np.float64)
+        """Fold in the rows of ``X`` (shape (n_samples, n_features) or (n_features,)) in order.
+
+        X must be a non-empty batch of finite numbers with every |value| <= 1e75
+        (``cortexdev._checks.MAX_MAGNITUDE``); a rejected call changes nothing.
+        """
+        check_schedule(self.schedule)
+        X = check_numeric("X", X).astype(np.float64, copy=False)
         if X.ndim == 1:
             X = X[None, :]
         if X.ndim != 2 or X.shape[1] != self.n_features:
             raise ValueError(f"expected samples with {self.n_features} features, got an array of shape {X.shape}")
-        if not np.all(np.isfinite(X)):
-            raise ValueError("X contains NaN or infinity")
+        if not len(X):
+            raise ValueError("X is an empty batch (0 samples)")
+        check_finite_scale("X", X)
         ages = self.n_samples_seen_ + np.arange(1, len(X) + 1)
         retention, phi = amnesic_weights(ages, self.schedule)
         for x, keep, rate in zip(X, retention, phi):

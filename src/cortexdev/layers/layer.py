@@ -16,6 +16,9 @@ nothing else: there is no extracellular learner (§4.6). One time step is
 Inputs are either shared by all neurons, shape (n_samples, n_inputs), or local
 to each neuron (a receptive field), shape (n_samples, n_neurons, n_inputs),
 as in the Where-What Network's V2 where each neuron sees its own window.
+Inputs, top-down inputs and responses must be finite with every |value| <=
+1e75 (``cortexdev._checks.MAX_MAGNITUDE``); a rejected call changes nothing
+and, on a new layer, creates no weights.
 """
 
 from __future__ import annotations
@@ -23,7 +26,9 @@ from __future__ import annotations
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from cortexdev._checks import check_numeric, check_schedule, check_unit_interval, is_int
+from cortexdev._checks import (
+    MAX_COUNT, check_array, check_finite_scale, check_numeric, check_schedule, check_unit_interval, is_int,
+)
 from cortexdev.io import register
 from cortexdev.layers import kernels
 from cortexdev.plasticity import AmnesicSchedule
@@ -180,6 +185,41 @@ class InPlaceLayer(BaseEstimator):
         check_schedule(self.schedule)
         neighbourhood_offsets(self.neighbourhood)
 
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid and the weights and ages fit them (:func:`cortexdev.io.load`).
+
+        Checks: the parameters (:meth:`_check_params`), each neighbourhood
+        size at most twice its grid axis plus one (a wider box reaches no
+        further, and a forged one would only ask for memory), at most
+        MAX_COUNT neurons (a larger grid would wrap around in int64); once initialised,
+        ``bottom_up_`` float64 (n_neurons, n_inputs), ``top_down_`` float64
+        (n_neurons, n_top) or None when n_top is 0, both finite, and ``ages_``
+        int64 (n_neurons,) in [1, MAX_COUNT].
+        """
+        grid = tuple(self.grid) if isinstance(self.grid, (tuple, list)) else ()
+        hood = tuple(self.neighbourhood) if isinstance(self.neighbourhood, (tuple, list)) else ()
+        for size, side in zip(hood, grid[:3] + (1,)):
+            if is_int(size) and is_int(side) and size > 2 * side + 1:
+                raise ValueError(f"neighbourhood {self.neighbourhood!r} is more than twice as wide as the grid {self.grid!r}")
+        self._check_params()
+        n = 1
+        for side in self.grid_shape:
+            n *= int(side)  # in Python ints: n_neurons (numpy) would wrap around past int64
+        if n > MAX_COUNT:
+            raise ValueError(f"grid {self.grid!r} holds {n} neurons, more than {MAX_COUNT}")
+        learned = [name for name in ("bottom_up_", "top_down_", "ages_") if name in vars(self)]
+        if not learned:
+            return
+        if len(learned) < 3:
+            raise ValueError(f"the layer holds {', '.join(learned)} but not all of bottom_up_, top_down_, ages_")
+        n = self.n_neurons
+        check_array("bottom_up_", self.bottom_up_, np.float64, (n, self.n_inputs))
+        if self.n_top:
+            check_array("top_down_", self.top_down_, np.float64, (n, self.n_top))
+        elif self.top_down_ is not None:
+            raise ValueError(f"top_down_ must be None (n_top=0), got {type(self.top_down_).__name__}")
+        check_array("ages_", self.ages_, np.int64, (n,), low=1, high=MAX_COUNT)
+
     def initialize(self) -> "InPlaceLayer":
         """(Re)create the weights and ages from ``random_state``; called on first use."""
         self._check_params()
@@ -221,6 +261,7 @@ class InPlaceLayer(BaseEstimator):
         finite, zero = kernels.scan_rows(X.reshape(len(X), -1))
         if not finite:
             raise ValueError("bottom-up input contains NaN or infinity")
+        check_finite_scale("bottom-up input", X)
         if np.any(zero):
             raise ValueError(
                 f"bottom-up input sample(s) {np.flatnonzero(zero)[:5].tolist()} are all zero: "
@@ -238,17 +279,20 @@ class InPlaceLayer(BaseEstimator):
             Z = Z[None, :]
         if Z.shape != (n_samples, self.n_top):
             raise ValueError(f"top-down input must have shape ({n_samples}, {self.n_top}), got {Z.shape}")
-        if not np.all(np.isfinite(Z)):
-            raise ValueError("top-down input contains NaN or infinity")
-        return Z
+        return check_finite_scale("top-down input", Z)
 
     def _check_response(self, response, n_samples: int) -> np.ndarray:
         response = np.asarray(response, dtype=np.float64)
         if response.shape != (n_samples, self.n_neurons):
             raise ValueError(f"response must have shape ({n_samples}, {self.n_neurons}), got {response.shape}")
-        if not np.all(np.isfinite(response)):
-            raise ValueError("response contains NaN or infinity")
-        return response
+        return check_finite_scale("response", response)
+
+    def _inputs(self, X, Z):
+        """The parameters, then X and Z, checked; every public call checks all it is given before
+        :meth:`_ensure_initialized` makes the weights, so a rejected call creates nothing."""
+        self._check_params()
+        X = self._check_bottom_up(X)
+        return X, self._check_top_down(Z, len(X))
 
     # -------------------------------------------------------------- response
     def area(self) -> kernels.Area:
@@ -298,8 +342,9 @@ class InPlaceLayer(BaseEstimator):
         Raises ValueError for an all-zero sample. With local inputs, a neuron
         whose own window is all zero gets cosine 0.
         """
+        X, _ = self._inputs(X, None)
         self._ensure_initialized()
-        return self._responses(self._check_bottom_up(X), None, (0.0, 0.0, 0.0))
+        return self._responses(X, None, (0.0, 0.0, 0.0))
 
     def top_down_response(self, Z) -> np.ndarray:
         """Cosine of each neuron's top-down weights with the top-down input (Eq. 5.3).
@@ -307,9 +352,10 @@ class InPlaceLayer(BaseEstimator):
         A silent (all-zero) top-down input contributes 0, the testing-phase
         case of Fig. 4.9(c) where no motor is imposed.
         """
-        self._ensure_initialized()
+        self._check_params()
         Z = np.asarray(Z)
         Z = self._check_top_down(Z, len(Z) if Z.ndim > 1 else 1)
+        self._ensure_initialized()
         return self._responses(None, Z, (1.0, 0.0, 0.0))
 
     def pre_response(self, X, Z=None) -> np.ndarray:
@@ -317,9 +363,8 @@ class InPlaceLayer(BaseEstimator):
 
         ``Z=None`` is a silent top-down input: the top-down term is 0.
         """
+        X, Z = self._inputs(X, Z)
         self._ensure_initialized()
-        X = self._check_bottom_up(X)
-        Z = self._check_top_down(Z, len(X))
         return self._responses(X, Z, (self.alpha, self.g_slope, self.g_centre))
 
     def compete(self, pre, k=None, neighbourhood="layer", candidates=None) -> np.ndarray:
@@ -410,15 +455,14 @@ class InPlaceLayer(BaseEstimator):
             Which neurons update; defaults to ``response != 0``. Pass it when a
             firing neuron may have a zero response.
         """
-        self._ensure_initialized()
-        X = self._check_bottom_up(X)
-        Z = self._check_top_down(Z, len(X))
+        X, Z = self._inputs(X, Z)
         if response is None:
             raise ValueError("learn needs the responses y of Eq. 4.11 (e.g. from compete)")
         response = self._check_response(response, len(X))
         firing = response != 0 if firing is None else np.atleast_2d(np.asarray(firing, dtype=bool))
         if firing.shape != response.shape:
             raise ValueError(f"firing must have shape {response.shape}, got {firing.shape}")
+        self._ensure_initialized()
         X3, rows, Z2 = self._kernel_inputs(X, Z)
         kernels.learn_rows(self.area(), X3, rows, Z2, Z is not None, response, firing)
         return self
@@ -430,10 +474,9 @@ class InPlaceLayer(BaseEstimator):
         (the developmental loop of Alg. 1), and returns the responses.
         Arguments are those of :meth:`pre_response` and :meth:`compete`.
         """
-        self._ensure_initialized()
-        X = self._check_bottom_up(X)
-        Z = self._check_top_down(Z, len(X))
+        X, Z = self._inputs(X, Z)
         k, offsets, candidates = self._competition_args(len(X), k, neighbourhood, candidates)
+        self._ensure_initialized()
         X3, rows, Z2 = self._kernel_inputs(X, Z)
         responses = np.zeros((len(X), self.n_neurons))
         kernels.online_update(self.area(), X3, rows, Z2, Z is not None, k, offsets, candidates, responses)
@@ -441,7 +484,11 @@ class InPlaceLayer(BaseEstimator):
 
     def respond(self, X, Z=None, *, k=None, neighbourhood="layer", candidates=None) -> np.ndarray:
         """Responses without learning: ``compete(pre_response(X, Z))``, batched."""
-        return self.compete(self.pre_response(X, Z), k=k, neighbourhood=neighbourhood, candidates=candidates)
+        X, Z = self._inputs(X, Z)
+        self._competition_args(len(X), k, neighbourhood, candidates)
+        self._ensure_initialized()
+        pre = self._responses(X, Z, (self.alpha, self.g_slope, self.g_centre))
+        return self.compete(pre, k=k, neighbourhood=neighbourhood, candidates=candidates)
 
 
 def gaussian_template(n_inputs: int) -> np.ndarray:

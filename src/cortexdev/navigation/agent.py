@@ -55,7 +55,10 @@ import numbers
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from cortexdev._checks import check_unit_interval, is_int
+from cortexdev._checks import (
+    MAX_COUNT, check_array, check_finite_scale, check_int, check_learner, check_unit_interval, is_int,
+    unchanged_on_error,
+)
 from cortexdev.io import register
 from cortexdev.motivation import MotivationalSystem, TemperatureSchedule
 from cortexdev.navigation.road import (
@@ -159,6 +162,9 @@ class NavigationAgent(BaseEstimator):
     random_state : int or None
         Seeds every tree and every motivational system (through one ``SeedSequence``).
 
+    Paths and headings must be finite with every |value| <= 1e75
+    (``cortexdev._checks.MAX_MAGNITUDE``); a rejected call changes nothing.
+
     Attributes
     ----------
     windows_ : list of 6 LBIHDRClassifier
@@ -227,9 +233,10 @@ class NavigationAgent(BaseEstimator):
         self._check_params()
         _check_types(boundary_types, len(views), self.n_types)
         _check_headings(headings, len(views))
-        for name in [key for key in vars(self) if key.endswith("_")]:
-            delattr(self, name)
-        return self.partial_fit(views, paths, boundary_types, headings)
+        with unchanged_on_error(self):
+            for name in [key for key in vars(self) if key.endswith("_")]:
+                delattr(self, name)
+            return self.partial_fit(views, paths, boundary_types, headings)
 
     def learn_covert(self, views, boundary_types) -> np.ndarray:
         """Covert behaviour (steps 1-6) on each frame; returns the internal actions taken, (n, 6) int64."""
@@ -386,6 +393,56 @@ class NavigationAgent(BaseEstimator):
         if self.random_state is not None and not is_int(self.random_state):
             raise TypeError(f"random_state must be an int or None, got {type(self.random_state).__name__}")
 
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid and the trees and systems fit them (:func:`cortexdev.io.load`).
+
+        Checks the parameters and, once the covert level is built: ``windows_``
+        a list of 6 LBIHDRClassifiers, each unfitted or fitted on
+        4800-pixel windows with classes 0 .. n_types - 1; ``motivation_`` a
+        list of 6 MotivationalSystems of n_types actions, each with a state
+        per prototype of its tree; ``covert_rewards_`` int64 (2,) >= 0 and
+        ``n_frames_seen_`` an int >= 0; once the overt level is: ``heading_``
+        the kind ``heading_tree`` names, unfitted or fitted on the
+        26-dimensional road vector with one output, and ``imposed_`` an int
+        >= 0. Each tree and system checked its own state when it was loaded.
+        """
+        self._check_params()
+        state = vars(self)
+        covert = ("windows_", "motivation_", "covert_rewards_", "n_frames_seen_")
+        present = [name for name in covert if name in state]
+        if present and len(present) < len(covert) or not present and any(n in state for n in ("heading_", "imposed_")):
+            raise ValueError(f"the agent holds {', '.join(present)}: the covert level needs all of {', '.join(covert)}")
+        if present:
+            pixels = WINDOW_SHAPE[0] * WINDOW_SHAPE[1] * 3
+            for name, cls in (("windows_", LBIHDRClassifier), ("motivation_", MotivationalSystem)):
+                parts = state[name]
+                if type(parts) is not list or len(parts) != _N_WINDOWS:
+                    raise ValueError(f"{name} must be a list of {_N_WINDOWS}, got {parts!r:.80}")
+                for i, part in enumerate(parts):
+                    check_learner(f"{name}[{i}]", part, cls)
+            for i, (tree, motivation) in enumerate(zip(self.windows_, self.motivation_)):
+                if motivation.n_actions != self.n_types:
+                    raise ValueError(f"motivation_[{i}] has {motivation.n_actions} actions, expected n_types={self.n_types}")
+                if not hasattr(tree, "tree_"):
+                    continue
+                if tree.n_features_in_ != pixels or not np.array_equal(tree.classes_, np.arange(self.n_types)):
+                    raise ValueError(f"windows_[{i}] must be fitted on {pixels}-pixel windows with classes "
+                                     f"0..{self.n_types - 1}, got {tree.n_features_in_} pixels and {tree.classes_!r:.80}")
+                if len(getattr(motivation, "ages_", ())) != tree.n_prototypes_:
+                    raise ValueError(f"motivation_[{i}] must hold a state per prototype of windows_[{i}] "
+                                     f"({tree.n_prototypes_}), got {len(getattr(motivation, 'ages_', ()))}")
+            check_array("covert_rewards_", self.covert_rewards_, np.int64, (2,), low=0, high=MAX_COUNT)
+            check_int("n_frames_seen_", self.n_frames_seen_)
+        if ("heading_" in state) != ("imposed_" in state):
+            raise ValueError("the overt level needs both heading_ and imposed_")
+        if "heading_" in state:
+            check_learner("heading_", self.heading_, HEADING_TREES[self.heading_tree])
+            check_int("imposed_", self.imposed_)
+            heading = self.heading_
+            if hasattr(heading, "tree_") and (heading.n_features_in_ != _N_WINDOWS + 2 * PATH_POINTS or heading.n_outputs_ != 1):
+                raise ValueError(f"heading_ must be fitted on {_N_WINDOWS + 2 * PATH_POINTS} inputs with one output, "
+                                 f"got {heading.n_features_in_} inputs and {heading.n_outputs_} outputs")
+
     def _check_fitted(self, attribute: str) -> None:
         if not hasattr(self, attribute):
             raise ValueError("the agent has learned nothing yet; call partial_fit() first")
@@ -412,7 +469,7 @@ def _check_paths(paths, n: int) -> np.ndarray:
         raise ValueError(f"paths must have shape ({n}, {PATH_POINTS}, 2), one per frame, got {paths.shape}")
     if not np.isfinite(paths).all():
         raise ValueError("paths contain NaN or infinite values")
-    return paths
+    return check_finite_scale("paths", paths)
 
 
 def _check_types(types, n: int | None, n_types: int) -> np.ndarray:
@@ -446,4 +503,4 @@ def _check_headings(headings, n: int) -> np.ndarray:
         raise ValueError(f"headings must have shape ({n},), one per frame, got {headings.shape}")
     if not np.isfinite(headings).all():
         raise ValueError("headings contain NaN or infinite values")
-    return headings
+    return check_finite_scale("headings", headings)

@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from cortexdev._checks import is_int
+from cortexdev._checks import MAX_COUNT, check_array, check_finite_scale, check_int, is_int
 from cortexdev.data import sample_patches
 from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer
@@ -35,6 +35,9 @@ class FilterBank:
         Side of the square receptive field (16 in the dissertation).
     remove_dc : bool
         Subtract each patch's own mean before whitening.
+
+    Patches must be finite with every |value| <= 1e75 (``cortexdev._checks.MAX_MAGNITUDE``);
+    a rejected :meth:`fit_whitening` changes nothing.
 
     Attributes
     ----------
@@ -57,13 +60,47 @@ class FilterBank:
     def get_params(self, deep: bool = False) -> dict:
         return {"patch_size": self.patch_size, "remove_dc": self.remove_dc}
 
+    def _check_state(self) -> None:
+        """ValueError unless the whitening and the filters fit ``patch_size`` and each other (:func:`cortexdev.io.load`).
+
+        Checks: ``patch_size`` a positive int, ``remove_dc`` a bool; once
+        whitened, ``mean_`` (p²,), ``whitening_`` (c, p²) with c >= 1 and
+        ``dewhitening_`` (p², c); once developed, ``weights_`` (n_filters, c)
+        with no zero row (a filter's cosine needs its norm) and ``ages_`` int64
+        (n_filters,) >= 0. Every array is finite float64 but the ages.
+        """
+        d = check_int("patch_size", self.patch_size, low=1) ** 2
+        if not isinstance(self.remove_dc, (bool, np.bool_)):
+            raise ValueError(f"remove_dc must be a bool, got {self.remove_dc!r}")
+        state = vars(self)
+        whitening = [name for name in ("mean_", "whitening_", "dewhitening_") if name in state]
+        filters = [name for name in ("weights_", "ages_") if name in state]
+        if whitening and len(whitening) < 3 or filters and (len(filters) < 2 or not whitening):
+            raise ValueError(f"the bank holds {', '.join(whitening + filters)}: the whitening needs mean_, whitening_ and "
+                             "dewhitening_, the filters weights_ and ages_ beside them")
+        if not whitening:
+            return
+        check_array("mean_", self.mean_, np.float64, (d,))
+        c = len(check_array("whitening_", self.whitening_, np.float64, (None, d)))
+        if c < 1:
+            raise ValueError("whitening_ must keep at least one component, got 0")
+        check_array("dewhitening_", self.dewhitening_, np.float64, (d, c))
+        if filters:
+            n = len(check_array("weights_", self.weights_, np.float64, (None, c)))
+            if not np.all(np.any(self.weights_ != 0, axis=1)):
+                raise ValueError("weights_ must have no all-zero filter (a cosine needs the filter's norm)")
+            check_array("ages_", self.ages_, np.int64, (n,), low=0, high=MAX_COUNT)
+
     def _centre(self, patches) -> np.ndarray:
         patches = np.asarray(patches, dtype=np.float64)
         d = self.patch_size**2
         if patches.ndim != 2 or patches.shape[1] != d:
             raise ValueError(f"patches must have shape (n, {d}), got {patches.shape}")
+        if not len(patches):
+            raise ValueError("patches is an empty batch (0 patches)")
         if not np.all(np.isfinite(patches)):
             raise ValueError("patches contain NaN or infinity")
+        check_finite_scale("patches", patches)
         if self.remove_dc:
             patches = patches - patches.mean(axis=1, keepdims=True)
         return patches

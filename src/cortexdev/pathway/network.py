@@ -48,7 +48,10 @@ from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, column_or_1d, validate_data
 
-from cortexdev._checks import check_schedule, check_unit_interval, is_int, unchanged_on_error
+from cortexdev._checks import (
+    check_finite_scale, check_int, check_label_kind, check_learner, check_schedule, check_unit_interval, is_int,
+    unchanged_on_error,
+)
 from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer, kernels, neighbourhood_offsets
 from cortexdev.pathway.sparse import SparseCoder
@@ -107,6 +110,10 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
     data holds an all-zero row: a cosine with a zero vector is undefined, and
     the pathway says so (ValueError) rather than guess. With sparse coding on
     it takes only 56×56 windows, which the generic checks do not make.
+
+    X must be finite with every |value| <= 1e75 (``cortexdev._checks.MAX_MAGNITUDE``),
+    and a later ``partial_fit`` must bring labels of the kind (strings or
+    numbers) of ``classes_``; a rejected call changes nothing.
 
     Examples
     --------
@@ -195,8 +202,13 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             self._check_params()
             fresh = not hasattr(self, "classes_")
             X, y = validate_data(self, X, y, reset=fresh, dtype=np.float64)
+            check_finite_scale("X", X)
             y = column_or_1d(y, warn=True)
             check_classification_targets(y)
+            if not fresh:
+                check_label_kind("y", y, self.classes_)
+            if classes is not None:
+                check_label_kind("classes", classes, y, "y")
             labels = np.unique(y) if classes is None else np.union1d(np.unique(y), np.asarray(classes))
             S = self._code(X)
             if fresh:
@@ -324,6 +336,61 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         """The class of the most responsive motor neuron."""
         proba = self.predict_proba(X)
         return self.classes_[np.argmax(proba, axis=1)]
+
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid and the layers fit them and the classes (:func:`cortexdev.io.load`).
+
+        Checks the parameters, the neighbourhood against the grid (as
+        :meth:`InPlaceLayer._check_state` does) and, once fitted: ``classes_``
+        a sorted 1-d array of distinct labels; ``layer2_`` an initialised
+        InPlaceLayer of grid x 1 neurons reading the code (the features, or
+        the coder's code of a ``window_size``² window) with one top-down line
+        per class (none without ``top_down``); ``layer3_`` one neuron per
+        class reading layer 2; ``n_initialised_`` in [0, layer-2 size],
+        ``n_samples_seen_`` at least that; ``n_features_in_`` and
+        ``feature_names_in_`` the width the pathway reads.
+        """
+        if isinstance(self.grid, (tuple, list)):
+            InPlaceLayer(grid=tuple(self.grid) + (1,), neighbourhood=self.neighbourhood)._check_state()
+        self._check_params()
+        learned = [name for name in _LEARNED if name in vars(self)]
+        if not learned:
+            return
+        missing = sorted(set(_LEARNED) - set(learned) - {"feature_names_in_"})
+        if missing:
+            raise ValueError(f"the pathway holds {', '.join(learned)} but lacks {', '.join(missing)}")
+        classes = self.classes_
+        if type(classes) is not np.ndarray or classes.ndim != 1 or not len(classes) or classes.dtype.kind not in "biufUSO":
+            raise ValueError(f"classes_ must be a non-empty 1-d array of labels, got {classes!r}")
+        if classes.dtype.kind == "f" and not np.isfinite(classes).all():
+            raise ValueError("classes_ must be finite, got NaN or infinity")
+        if len(np.unique(classes)) != len(classes) or not np.all(np.unique(classes) == classes):
+            raise ValueError(f"classes_ must be sorted and distinct, got {classes[:10].tolist()}")
+        n_features = check_int("n_features_in_", self.n_features_in_, low=1)
+        rows, cols = self.grid
+        n_code, n_classes = n_features, len(classes)
+        coder = self.layer1
+        if coder is not None:
+            if n_features != coder.window_size**2:
+                raise ValueError(f"n_features_in_ must be window_size**2 = {coder.window_size**2}, got {n_features}")
+            # The default bank is developed on first use: its code length is checked when the pathway codes.
+            n_code = coder.n_features_out if self.coder is not None else None
+        for name, layer, grid, n_inputs, n_top in (
+            ("layer2_", self.layer2_, (rows, cols, 1), n_code, n_classes if self.top_down else 0),
+            ("layer3_", self.layer3_, (1, n_classes, 1), rows * cols, 0),
+        ):
+            check_learner(name, layer, InPlaceLayer)
+            if "ages_" not in vars(layer):
+                raise ValueError(f"{name} must be initialised, but it holds no weights")
+            built = (layer.grid_shape, layer.n_inputs, layer.n_top)
+            if built != (grid, n_inputs if n_inputs is not None else layer.n_inputs, n_top):
+                raise ValueError(f"{name} must have (grid, n_inputs, n_top) = {(grid, n_inputs, n_top)}, got {built}")
+        check_int("n_initialised_", self.n_initialised_, 0, rows * cols)
+        check_int("n_samples_seen_", self.n_samples_seen_, self.n_initialised_)
+        names = vars(self).get("feature_names_in_")
+        if names is not None and (type(names) is not np.ndarray or names.shape != (n_features,)
+                                  or not all(isinstance(name, str) for name in names)):
+            raise ValueError(f"feature_names_in_ must be {n_features} strings, got {names!r}")
 
     @property
     def storage_elements(self) -> int:

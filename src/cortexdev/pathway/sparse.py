@@ -27,13 +27,15 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from sklearn.base import BaseEstimator, TransformerMixin
 
-from cortexdev._checks import check_numeric, is_int
+from cortexdev._checks import check_finite_scale, check_int, check_numeric, is_int
 from cortexdev.io import register
 from cortexdev.pathway.filters import FilterBank, develop_filters
 
 __all__ = ["SparseCoder", "default_filter_bank"]
 
 _CONTRAST_EPS = 1e-6
+_FLOAT32_SAFE = 1e6
+"""Largest window value coded in float32: squared whitened values stay in range for whitening gains up to 1e12."""
 
 
 @functools.lru_cache(maxsize=4)
@@ -66,7 +68,8 @@ class SparseCoder(TransformerMixin, BaseEstimator):
         Distance between neighbouring receptive fields (pixels).
 
     The receptive field side is the bank's ``patch_size``. The coder learns
-    nothing; ``fit`` only checks its parameters.
+    nothing; ``fit`` only checks its parameters. Windows must be finite with
+    every |value| <= 1e75 (``cortexdev._checks.MAX_MAGNITUDE``).
 
     Examples
     --------
@@ -133,7 +136,7 @@ class SparseCoder(TransformerMixin, BaseEstimator):
             raise ValueError("windows is an empty batch (0 samples)")
         if not np.all(np.isfinite(X)):
             raise ValueError("windows contain NaN or infinity")
-        return X
+        return check_finite_scale("windows", X)
 
     def receptive_fields(self, X) -> np.ndarray:
         """The receptive fields of each window, (n, n_columns, patch_size**2), row-major over the 6×6 columns."""
@@ -149,20 +152,36 @@ class SparseCoder(TransformerMixin, BaseEstimator):
         fields = self.receptive_fields(X)
         n, n_columns, d = fields.shape
         # float32 halves the cost of the two products, which dominate testing time;
-        # cosines need no more precision than that.
-        P = fields.reshape(-1, d).astype(np.float32)
+        # cosines need no more precision than that. Windows whose whitened squares
+        # could pass float32's range (3.4e38) are coded in float64.
+        P = fields.reshape(-1, d)
+        dtype = np.float32 if np.max(np.abs(P)) <= _FLOAT32_SAFE else np.float64
+        P = P.astype(dtype)
         if bank.remove_dc:
             P -= P.mean(axis=1, keepdims=True)
         contrast = np.einsum("ij,ij->i", P, P) > _CONTRAST_EPS
-        white = (P - bank.mean_.astype(np.float32)) @ bank.whitening_.T.astype(np.float32)
+        white = (P - bank.mean_.astype(dtype)) @ bank.whitening_.T.astype(dtype)
         norms = np.linalg.norm(white, axis=1, keepdims=True)
         filters = bank.weights_ / np.linalg.norm(bank.weights_, axis=1, keepdims=True)
-        S = (white / np.maximum(norms, np.finfo(np.float32).tiny)) @ filters.T.astype(np.float32)
+        S = (white / np.maximum(norms, np.finfo(dtype).tiny)) @ filters.T.astype(dtype)
         S[~contrast] = 0.0
         n_filters = S.shape[1]
         kth = np.partition(S, n_filters - self.k, axis=1)[:, n_filters - self.k, None]
         S = np.where(S >= kth, S, 0.0)
         return S.reshape(n, n_columns * n_filters).astype(np.float64)
+
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid (:func:`cortexdev.io.load`; the coder learns nothing).
+
+        With a filter bank: :meth:`_check_params` (a developed bank, ``k`` at
+        most its filters, its patch within the window); with None, the
+        integers alone, so that loading does not develop the default bank.
+        """
+        if self.filter_bank is not None:
+            self._check_params()
+            return
+        for name in ("window_size", "stagger", "k"):
+            check_int(name, getattr(self, name), low=1)
 
     def get_feature_names_out(self, input_features=None):
         n_filters = len(self.bank.weights_)

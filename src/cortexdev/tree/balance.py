@@ -83,6 +83,10 @@ def kmeans_groups(points: np.ndarray, n_clusters: int, seed: int, max_points: in
     n_clusters = min(int(n_clusters), len(points))
     if n_clusters <= 1:
         return np.zeros(len(points), dtype=np.int64)
+    peak = np.max(np.abs(points))
+    if peak > 1e15:
+        # k-means squares the points in float32 (largest 3.4e38); its labels do not change with the scale.
+        points = points / peak
     points = points.astype(np.float32)
     sample = points
     if len(points) > max_points:

@@ -16,7 +16,7 @@ from sklearn.base import BaseEstimator, ClassifierMixin, RegressorMixin
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from cortexdev._checks import is_int, unchanged_on_error
+from cortexdev._checks import check_finite_scale, check_label_kind, check_learner, is_int, unchanged_on_error
 from cortexdev.io import register
 from cortexdev.tree.statistics import check_tree_params
 from cortexdev.tree.tree import HDRTree
@@ -57,6 +57,12 @@ _PARAMETERS = """
     depth_ : int
         Edges from the root to the deepest leaf.
     n_features_in_ : int
+
+    Notes
+    -----
+    X (and a regressor's y) must be finite with every |value| <= 1e75
+    (``cortexdev._checks.MAX_MAGNITUDE``); a call that breaks a rule raises
+    before it changes anything.
 """
 
 
@@ -86,6 +92,7 @@ class _HDRBase(BaseEstimator):
             self._check_params()
             first = not hasattr(self, "tree_")
             X, y = validate_data(self, X, y, reset=first, dtype=np.float64, **self._y_checks())
+            check_finite_scale("X", X)
             Y = targets(y, first)
         if first:
             seed = int(np.random.default_rng(self.random_state).integers(2**63 - 1))
@@ -99,9 +106,12 @@ class _HDRBase(BaseEstimator):
         self.depth_ = self.tree_.depth
         return self
 
-    def _reset(self) -> None:
-        for name in [key for key in self.__dict__ if key.endswith("_") and not key.startswith("__")]:
-            del self.__dict__[name]
+    def fit(self, X, y):
+        """Forget everything learned, then :meth:`partial_fit` on (X, y); a rejected call forgets nothing."""
+        with unchanged_on_error(self):
+            for name in [key for key in self.__dict__ if key.endswith("_") and not key.startswith("__")]:
+                del self.__dict__[name]
+            return self.partial_fit(X, y)
 
     def _checked(self, X) -> np.ndarray:
         """X validated against the fitted model: :func:`validate_data`, with a fast path.
@@ -113,8 +123,8 @@ class _HDRBase(BaseEstimator):
         if (type(X) is np.ndarray and X.dtype == np.float64 and X.ndim == 2 and len(X)
                 and X.shape[1] == self.n_features_in_ and X.flags.c_contiguous
                 and not hasattr(self, "feature_names_in_") and np.isfinite(X).all()):
-            return X
-        return validate_data(self, X, reset=False, dtype=np.float64)
+            return check_finite_scale("X", X)
+        return check_finite_scale("X", validate_data(self, X, reset=False, dtype=np.float64))
 
     def _search(self, X, n_neighbors):
         check_is_fitted(self)
@@ -147,6 +157,52 @@ class _HDRBase(BaseEstimator):
         distances, ids, _ = self._search(X, n_neighbors)
         return (distances, ids) if return_distance else ids
 
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid and the fitted state fits the tree (:func:`cortexdev.io.load`).
+
+        Checks the parameters and, once fitted: ``tree_`` an HDRTree of this
+        estimator's kind (balanced for LBIHDR, classification for a
+        classifier) with at least one prototype; ``n_features_in_``,
+        ``n_prototypes_`` and ``depth_`` the tree's; a classifier's
+        ``classes_`` a sorted 1-d array of one distinct label per output, a
+        regressor's ``n_outputs_`` the tree's outputs and ``outputs_2d_`` a
+        bool (False only with one output); ``feature_names_in_`` (if any)
+        n_features_in_ strings.
+        """
+        self._check_params()
+        state = vars(self)
+        if "tree_" not in state:
+            learned = [name for name in state if name.endswith("_") and not name.startswith("_")]
+            if learned:
+                raise ValueError(f"the estimator holds {', '.join(learned)} but no tree_")
+            return
+        tree = self.tree_
+        check_learner("tree_", tree, HDRTree)
+        if (tree.balanced, tree.classification) != (self._balanced, self._classification):
+            raise ValueError(f"tree_ has (balanced, classification) = {(tree.balanced, tree.classification)}, "
+                             f"expected {(self._balanced, self._classification)} for {type(self).__name__}")
+        expected = {"n_features_in_": tree.n_features, "n_prototypes_": tree.n_prototypes_, "depth_": tree.depth}
+        got = {name: state.get(name) for name in expected}
+        if got != expected or tree.n_prototypes_ < 1:
+            raise ValueError(f"(n_features_in_, n_prototypes_, depth_) must be the tree's {tuple(expected.values())} "
+                             f"(at least one prototype), got {tuple(got.values())}")
+        if self._classification:
+            classes = state.get("classes_")
+            if (type(classes) is not np.ndarray or classes.shape != (tree.n_outputs,)
+                    or classes.dtype.kind not in "biufUSO" or classes.dtype.kind == "f" and not np.isfinite(classes).all()
+                    or not np.array_equal(np.unique(classes), classes)):
+                raise ValueError(f"classes_ must be {tree.n_outputs} sorted, distinct labels (one per output), got {classes!r}")
+        else:
+            two_d = state.get("outputs_2d_")
+            if state.get("n_outputs_") != tree.n_outputs or not isinstance(two_d, (bool, np.bool_)) or (
+                    not two_d and tree.n_outputs != 1):
+                raise ValueError(f"(n_outputs_, outputs_2d_) must be ({tree.n_outputs}, a bool, False only with one output), "
+                                 f"got {(state.get('n_outputs_'), two_d)}")
+        names = state.get("feature_names_in_")
+        if names is not None and (type(names) is not np.ndarray or names.shape != (tree.n_features,)
+                                  or not all(isinstance(name, str) for name in names)):
+            raise ValueError(f"feature_names_in_ must be {tree.n_features} strings, got {names!r}")
+
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
         tags.input_tags.allow_nan = False
@@ -177,7 +233,8 @@ class _HDRClassifier(ClassifierMixin, _HDRBase):
             check_classification_targets(labels)
             if first:
                 self.classes_ = np.unique(labels if classes is None else np.asarray(classes))
-            elif classes is not None and not np.array_equal(np.unique(classes), self.classes_):
+            check_label_kind("y", labels, self.classes_)
+            if not first and classes is not None and not np.array_equal(np.unique(classes), self.classes_):
                 raise ValueError(f"classes={list(np.unique(classes))} differs from the classes_ {list(self.classes_)} of the first call")
             unknown = np.setdiff1d(labels, self.classes_)
             if len(unknown):
@@ -188,11 +245,6 @@ class _HDRClassifier(ClassifierMixin, _HDRBase):
             return codes
 
         return self._learn(X, y, targets)
-
-    def fit(self, X, y):
-        """Forget everything learned, then :meth:`partial_fit` on (X, y)."""
-        self._reset()
-        return self.partial_fit(X, y)
 
     def predict_proba(self, X):
         """Class distribution summed over the ``n_neighbors`` nearest prototypes, (n_samples, n_classes)."""
@@ -214,7 +266,11 @@ class _HDRRegressor(RegressorMixin, _HDRBase):
         """Learn the samples of (X, y) one at a time, in order; y is (n,) or (n, n_outputs)."""
 
         def targets(values, first):
-            Y = values.reshape(len(values), -1)
+            try:
+                Y = values.astype(np.float64).reshape(len(values), -1)
+            except ValueError:
+                raise ValueError(f"y must be numbers, got dtype {values.dtype} with values that do not parse as numbers") from None
+            check_finite_scale("y", Y)
             if first:
                 self.n_outputs_, self.outputs_2d_ = Y.shape[1], values.ndim == 2
             elif Y.shape[1] != self.n_outputs_:
@@ -222,11 +278,6 @@ class _HDRRegressor(RegressorMixin, _HDRBase):
             return Y
 
         return self._learn(X, y, targets)
-
-    def fit(self, X, y):
-        """Forget everything learned, then :meth:`partial_fit` on (X, y)."""
-        self._reset()
-        return self.partial_fit(X, y)
 
     def predict(self, X):
         """Mean y^ of the ``n_neighbors`` nearest prototypes: (n_samples,) or (n_samples, n_outputs)."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cortexdev._checks import MAX_COUNT, check_array, check_int
 from cortexdev.io import register
 from cortexdev.plasticity import DEFAULT_SCHEDULE, AmnesicSchedule, phi_scalar
 from cortexdev.tree.balance import Y_SPACE, kmeans_groups, plan
@@ -45,6 +46,60 @@ class Node:
 
     def get_params(self, deep: bool = False) -> dict:
         return {}
+
+    def _check_state(self) -> None:
+        """ValueError unless the node's arrays fit each other (:func:`cortexdev.io.load`; the tree checks widths and indices).
+
+        Checks: ``depth_`` an int >= 0; ``children_`` int64 (k,) >= 0;
+        ``x_`` (c, d), ``y_`` (c, d_y), ``sqnorms_`` (c,) finite float64,
+        ``ids_`` and ``ages_`` int64 (c,) >= 0 with ``size_`` in [0, c] used
+        rows of age >= 1; ``split_at_`` an int >= 1. A leaf (k = 0) has
+        c >= 1 rows to grow from and ``stats_`` None or NodeStatistics; an
+        internal node has no prototypes, an idle balance job and
+        NodeStatistics of k clusters. The balance job: a known
+        ``balance_state_``, ``balance_groups_`` int64 (at most ``size_``,)
+        >= -1 and ``balance_tasks_`` int64 (t, 2) of (class >= -1,
+        clusters >= 1); "clustering" has a task and prototypes, "building"
+        prototypes, "ready" NodeStatistics in ``balance_stats_``.
+        """
+        state = vars(self)
+        names = ("depth_", "children_", "stats_", "x_", "y_", "ids_", "ages_", "sqnorms_", "size_", "split_at_",
+                 "balance_state_", "balance_groups_", "balance_tasks_", "balance_stats_")
+        missing = [name for name in names if name not in state]
+        if missing:
+            raise ValueError(f"the node lacks {', '.join(missing)}")
+        check_int("depth_", self.depth_)
+        k = len(check_array("children_", self.children_, np.int64, (None,), low=0, high=MAX_COUNT))
+        c, _ = check_array("x_", self.x_, np.float64, (None, None)).shape
+        check_array("y_", self.y_, np.float64, (c, None))
+        check_array("sqnorms_", self.sqnorms_, np.float64, (c,))
+        check_array("ids_", self.ids_, np.int64, (c,), low=0, high=MAX_COUNT)
+        check_array("ages_", self.ages_, np.int64, (c,), low=0, high=MAX_COUNT)
+        size = check_int("size_", self.size_, 0, c)
+        check_array("ages_[:size_]", self.ages_[:size], np.int64, (size,), low=1)
+        check_int("split_at_", self.split_at_, low=1)
+        for name in ("stats_", "balance_stats_"):
+            if state[name] is not None and not isinstance(state[name], NodeStatistics):
+                raise ValueError(f"{name} must be NodeStatistics or None, got {type(state[name]).__name__}")
+        if self.balance_state_ not in ("idle", "clustering", "building", "ready"):
+            raise ValueError(f"balance_state_ must be 'idle', 'clustering', 'building' or 'ready', got {self.balance_state_!r}")
+        groups = len(check_array("balance_groups_", self.balance_groups_, np.int64, (None,), low=-1, high=MAX_COUNT))
+        if groups > size:
+            raise ValueError(f"balance_groups_ has {groups} entries, more than the {size} prototypes")
+        tasks = check_array("balance_tasks_", self.balance_tasks_, np.int64, (None, 2))
+        check_array("balance_tasks_[:, 0]", tasks[:, 0], np.int64, (len(tasks),), low=-1, high=MAX_COUNT)
+        check_array("balance_tasks_[:, 1]", tasks[:, 1], np.int64, (len(tasks),), low=1, high=MAX_COUNT)
+        job = self.balance_state_
+        if job in ("clustering", "building") and not groups or job == "clustering" and not len(tasks):
+            raise ValueError(f"a {job!r} balance job needs prototypes{' and a task' if job == 'clustering' else ''}")
+        if job == "ready" and self.balance_stats_ is None:
+            raise ValueError("a 'ready' balance job needs its statistics in balance_stats_")
+        if k:
+            if c or job != "idle" or not isinstance(self.stats_, NodeStatistics) or self.stats_.n_clusters_ != k:
+                raise ValueError(f"an internal node ({k} children) must hold no prototypes, an idle balance job and "
+                                 f"statistics of {k} clusters")
+        elif not c:
+            raise ValueError("a leaf must have room for at least one prototype (x_ has 0 rows)")
 
     @classmethod
     def leaf(cls, depth, X, Y, ids, ages, stats, split_at) -> "Node":

@@ -49,7 +49,7 @@ import numbers
 import numpy as np
 from numba import njit
 
-from cortexdev._checks import check_schedule, is_int
+from cortexdev._checks import check_array, check_int, check_schedule, is_int
 from cortexdev.io import register
 from cortexdev.plasticity import DEFAULT_SCHEDULE, AmnesicSchedule, phi_scalar
 
@@ -190,6 +190,46 @@ class NodeStatistics:
 
     def get_params(self, deep: bool = False) -> dict:
         return {"n_clusters": self.n_clusters, "euclidean_samples": self.euclidean_samples, "schedule": self.schedule}
+
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid and the clusters fit them and each other (:func:`cortexdev.io.load`).
+
+        Checks: ``n_clusters`` (q) a positive int, ``euclidean_samples``
+        finite and > 0, ``schedule``; once set, k <= q clusters with
+        ``x_means_`` (k, d), ``y_means_`` (k, d_y), ``counts_`` (k,) >= 1,
+        ``centre_`` (d,), ``basis_`` (m, d) with m <= max(k - 1, 0) and
+        ``covariances_`` (k, m, m); ``stale_`` a bool and, when it is False,
+        ``projected_means_`` (k, m), ``precisions_`` (k, m, m) and
+        ``log_dets_`` (k,). All finite float64; the tree checks d and d_y.
+        """
+        q = check_int("n_clusters", self.n_clusters, low=1)
+        n_s = self.euclidean_samples
+        if isinstance(n_s, bool) or not isinstance(n_s, numbers.Real) or not 0 < n_s < np.inf:
+            raise ValueError(f"euclidean_samples must be a finite number > 0, got {n_s!r}")
+        check_schedule(self.schedule)
+        state = vars(self)
+        names = ("x_means_", "y_means_", "counts_", "centre_", "basis_", "covariances_", "stale_")
+        present = [name for name in names if name in state]
+        if not present:
+            return
+        if len(present) < len(names):
+            raise ValueError(f"the statistics hold {', '.join(present)} but not all of {', '.join(names)}")
+        k, d = check_array("x_means_", self.x_means_, np.float64, (None, None)).shape
+        if k > q:
+            raise ValueError(f"x_means_ holds {k} clusters, more than n_clusters={q}")
+        check_array("y_means_", self.y_means_, np.float64, (k, None))
+        check_array("counts_", self.counts_, np.float64, (k,), low=1.0)
+        check_array("centre_", self.centre_, np.float64, (d,))
+        m = len(check_array("basis_", self.basis_, np.float64, (None, d)))
+        if m > max(k - 1, 0):
+            raise ValueError(f"basis_ has {m} directions, more than the {max(k - 1, 0)} that {k} centroids span")
+        check_array("covariances_", self.covariances_, np.float64, (k, m, m))
+        if not isinstance(self.stale_, (bool, np.bool_)):
+            raise ValueError(f"stale_ must be a bool, got {self.stale_!r}")
+        if not self.stale_:
+            check_array("projected_means_", state.get("projected_means_"), np.float64, (k, m))
+            check_array("precisions_", state.get("precisions_"), np.float64, (k, m, m))
+            check_array("log_dets_", state.get("log_dets_"), np.float64, (k,))
 
     def _like(self) -> "NodeStatistics":
         return NodeStatistics(**self.get_params())

@@ -37,10 +37,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from cortexdev._checks import check_int, check_learner
 from cortexdev.io import register
 from cortexdev.tree.node import Node
 from cortexdev.tree.router import Router
-from cortexdev.tree.statistics import NodeStatistics, assign_y_clusters
+from cortexdev.tree.statistics import NodeStatistics, assign_y_clusters, check_tree_params
 
 __all__ = ["HDRTree"]
 
@@ -105,6 +106,75 @@ class HDRTree:
         names = ("n_features", "n_outputs", "n_clusters", "capacity", "merge_threshold", "euclidean_samples",
                  "schedule", "balanced", "classification", "random_state")
         return {name: getattr(self, name) for name in names}
+
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid and the nodes form this tree (:func:`cortexdev.io.load`).
+
+        Checks the parameters and: ``nodes_`` a non-empty list of Node, each
+        node's children later in the list than it, one level deeper, and
+        each node but the root (depth 0) the child of exactly one node;
+        every node's prototypes ``n_features`` wide with ``n_outputs``
+        outputs, and its statistics of q = ``n_clusters`` with centroids as
+        wide, at most q - 1 MDF directions (the router pads to that), and
+        with one cluster per child; an IHDR leaf's live statistics present;
+        a balance task's class below ``n_outputs``; the leaves' prototype ids
+        exactly 0 .. ``n_prototypes_`` - 1, once each; ``n_events_`` the two
+        counts.
+        """
+        d = check_int("n_features", self.n_features, low=1)
+        dy = check_int("n_outputs", self.n_outputs, low=1)
+        check_tree_params(self.n_clusters, self.capacity, self.merge_threshold, self.euclidean_samples, self.schedule)
+        for name in ("balanced", "classification"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        nodes = getattr(self, "nodes_", None)
+        if type(nodes) is not list or not nodes:
+            raise ValueError(f"nodes_ must be a non-empty list of nodes, got {type(nodes).__name__}")
+        n_prototypes = check_int("n_prototypes_", getattr(self, "n_prototypes_", None))
+        events = getattr(self, "n_events_", None)
+        if type(events) is not dict or sorted(events) != ["balance_steps", "redistributions"]:
+            raise ValueError(f"n_events_ must count 'balance_steps' and 'redistributions', got {events!r}")
+        for name, count in events.items():
+            check_int(f"n_events_[{name!r}]", count)
+        q = self.n_clusters
+        parent = np.full(len(nodes), -1)
+        ids = []
+        for i, node in enumerate(nodes):
+            where = f"nodes_[{i}]"
+            check_learner(where, node, Node)
+            if node.x_.shape[1] != d or node.y_.shape[1] != dy:
+                raise ValueError(f"{where} holds prototypes of shape {node.x_.shape[1:]} -> {node.y_.shape[1:]}, "
+                                 f"expected ({d},) -> ({dy},)")
+            for name in ("stats_", "balance_stats_"):
+                stats = getattr(node, name)
+                if stats is None:
+                    continue
+                shapes = (stats.n_clusters, stats.x_means_.shape[1], stats.y_means_.shape[1])
+                if shapes != (q, d, dy) or len(stats.basis_) > q - 1:
+                    raise ValueError(f"{where}.{name} has (n_clusters, d, d_y) = {shapes} and {len(stats.basis_)} MDF "
+                                     f"directions, expected ({q}, {d}, {dy}) and at most {q - 1}")
+            if len(node.balance_tasks_) and node.balance_tasks_[:, 0].max() >= dy:
+                raise ValueError(f"{where}.balance_tasks_ names class {node.balance_tasks_[:, 0].max()}, "
+                                 f"but there are {dy} outputs")
+            for child in node.children_:
+                if not i < child < len(nodes) or parent[child] >= 0:
+                    raise ValueError(f"{where}.children_ holds {child}: children must be later nodes (of "
+                                     f"{len(nodes)}), each the child of one node")
+                parent[child] = i
+                if nodes[child].depth_ != node.depth_ + 1:
+                    raise ValueError(f"nodes_[{child}] has depth {nodes[child].depth_}, one below its parent's {node.depth_}")
+            if node.is_leaf:
+                if not self.balanced and node.stats_ is None:
+                    raise ValueError(f"{where} is an IHDR leaf without its statistics (stats_ is None)")
+                ids.append(node.ids_[: node.size_])
+        orphans = np.flatnonzero(parent[1:] < 0) + 1
+        if nodes[0].depth_ != 0 or len(orphans):
+            raise ValueError(f"nodes_[0] must be the root (depth 0) and the ancestor of every node, got depth "
+                             f"{nodes[0].depth_} and orphans {orphans[:5].tolist()}")
+        ids = np.sort(np.concatenate(ids))
+        if len(ids) != n_prototypes or not np.array_equal(ids, np.arange(len(ids))):
+            raise ValueError(f"the leaves must hold prototype ids 0 .. n_prototypes_ - 1 = {n_prototypes - 1} once "
+                             f"each, got {len(ids)} ids in [{ids[:1].tolist()}, {ids[-1:].tolist()}]")
 
     def _template(self) -> NodeStatistics:
         return NodeStatistics(self.n_clusters, self.euclidean_samples, self.schedule)

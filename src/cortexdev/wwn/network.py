@@ -9,11 +9,13 @@ import numpy as np
 from skimage.filters import gaussian
 from sklearn.base import BaseEstimator
 
-from cortexdev._checks import check_schedule, check_unit_interval, is_int
+from cortexdev._checks import check_finite_scale, check_schedule, check_unit_interval, is_int, unchanged_on_error
 from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer, neighbourhood_offsets
 from cortexdev.layers import kernels as layer_kernels
 from cortexdev.wwn import kernels
+from cortexdev.wwn.blocks import batched_bottom_up
+from cortexdev.wwn.state import check_network_state
 
 __all__ = ["WhereWhatNetwork", "WhereWhatPrediction"]
 
@@ -149,6 +151,9 @@ class WhereWhatNetwork(BaseEstimator):
         Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
     random_state : int or None
         Seeds the initial weights.
+
+    Images must be finite with every |value| <= 1e75
+    (``cortexdev._checks.MAX_MAGNITUDE``); a rejected call changes nothing.
 
     Examples
     --------
@@ -326,7 +331,7 @@ class WhereWhatNetwork(BaseEstimator):
             raise ValueError("images is an empty batch (0 images)")
         if not np.all(np.isfinite(images)):
             raise ValueError("images contain NaN or infinity")
-        return np.ascontiguousarray(images)
+        return np.ascontiguousarray(check_finite_scale("images", images))
 
     def _surround(self, images: np.ndarray) -> np.ndarray:
         """The centre-surround stage: each image minus its Gaussian blur (``surround_sigma_`` px), or the images as they are."""
@@ -370,8 +375,7 @@ class WhereWhatNetwork(BaseEstimator):
         positions : (N, 2) int, the object's top-left corner (row, col)
         types : (N,) int
         """
-        if not hasattr(self, "v2_"):
-            self._check_params()
+        self._check_params()
         images = self._check_images(images)
         positions = self._check_positions(positions, len(images))
         types = self._check_types(types, len(images))
@@ -388,6 +392,10 @@ class WhereWhatNetwork(BaseEstimator):
         kernels.train(self._surround(images), images, positions, types, self.n_samples_seen_, areas, self._wiring(), traces)
         self.n_samples_seen_ += len(images)
         return self
+
+    def _check_state(self) -> None:
+        """ValueError/TypeError unless the parameters are valid and the areas and traces fit them (:func:`cortexdev.io.load`)."""
+        check_network_state(self)
 
     def _areas(self) -> tuple[InPlaceLayer, ...]:
         return self.v2_, self.pp_, self.it_, self.pm_, self.tm_
@@ -408,15 +416,23 @@ class WhereWhatNetwork(BaseEstimator):
         )
 
     def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
-        """Forget everything, then :meth:`partial_fit` ``epochs`` times over the stimuli."""
+        """Forget everything, then :meth:`partial_fit` ``epochs`` (a positive int) times over the stimuli.
+
+        Every argument is checked before anything is forgotten: a rejected call changes nothing.
+        """
+        if not is_int(epochs):
+            raise TypeError(f"epochs must be an int, got {type(epochs).__name__} {epochs!r}")
+        if epochs < 1:
+            raise ValueError(f"epochs must be >= 1, got {epochs}")
         self._check_params()
         images = self._check_images(images)
         positions = self._check_positions(positions, len(images))
         types = self._check_types(types, len(images))
-        for name in [k for k in vars(self) if k.endswith("_") and not k.startswith("_")]:
-            delattr(self, name)
-        for _ in range(epochs):
-            self.partial_fit(images, positions, types)
+        with unchanged_on_error(self):
+            for name in [k for k in vars(self) if k.endswith("_") and not k.startswith("_")]:
+                delattr(self, name)
+            for _ in range(epochs):
+                self.partial_fit(images, positions, types)
         return self
 
     # ------------------------------------------------------------ prediction
@@ -427,18 +443,12 @@ class WhereWhatNetwork(BaseEstimator):
     def v2_bottom_up(self, images, chunk: int = _CHUNK) -> np.ndarray:
         """V2-L4 pre-responses (Eq. 5.2) of a batch of raw images, (N, n_v2).
 
-        The images pass the centre-surround stage (``surround_sigma_``) first.
-
-        For a row r of positions, the windows of every column c lie in image
-        rows r .. r + s - 1, which are contiguous: with each neuron's weights
-        zero-padded to the full image width, all neurons of the row are one
-        matrix product ``image_rows @ W_row`` for the whole batch. The products
-        run in float32 (cosines within about 1e-6 of the float64 ones of
-        :func:`cortexdev.wwn.kernels.v2_bottom_up`, which training uses: one
-        image at a time, the weights change between images), the norms and
-        means in float64. The batch is processed ``chunk`` images at a time,
-        so the temporaries stay small (``chunk`` changes the result only by
-        float32 rounding).
+        The images pass the centre-surround stage (``surround_sigma_``) first;
+        the cosines are float32 matrix products over the batch
+        (:func:`cortexdev.wwn.blocks.batched_bottom_up`), within about 1e-6
+        of the float64 ones of :func:`cortexdev.wwn.kernels.v2_bottom_up`,
+        which training uses. ``chunk`` images at a time, so the temporaries
+        stay small (``chunk`` changes the result only by float32 rounding).
         """
         self._check_trained()
         images = self._check_images(images)
@@ -450,32 +460,9 @@ class WhereWhatNetwork(BaseEstimator):
         return out
 
     def _bottom_up_blocks(self, images: np.ndarray, chunk: int):
-        """Yield (start, V2-L4 pre-responses of images[start : start + chunk]) for checked images; one buffer, reused."""
-        side, s, n_pos, depth = self.input_size, self.object_size, self.n_positions, self.v2_depth
-        W = self.v2_.bottom_up_.reshape(n_pos, n_pos, depth, s, s)
-        W_pad = np.zeros((n_pos, s, side, n_pos, depth), dtype=np.float32)
-        for c in range(n_pos):
-            W_pad[:, :, c : c + s, c, :] = W[:, c].transpose(0, 2, 3, 1)
-        W_pad = W_pad.reshape(n_pos, s * side, n_pos * depth)
-        w_norm = np.linalg.norm(W, axis=(3, 4)).reshape(n_pos, n_pos * depth)
-        w_sum = W.sum(axis=(3, 4)).reshape(n_pos, n_pos * depth)
-        size = min(chunk, len(images))
-        mean, x_norm = np.empty((size, n_pos, n_pos)), np.empty((size, n_pos, n_pos))
-        buffer = np.empty((size, n_pos, n_pos * depth))
-        for start in range(0, len(images), chunk):
-            block = self._surround(images[start : start + chunk])
-            n = len(block)
-            flat = block.reshape(n, side * side).astype(np.float32)
-            # Window means and centred norms, from one integral image per image.
-            kernels.window_stats(block, s, bool(self.center_windows), mean[:n], x_norm[:n])
-            out = buffer[:n]
-            for r in range(n_pos):
-                dots = flat[:, r * side : (r + s) * side] @ W_pad[r]  # (n, n_pos * depth)
-                m = np.repeat(mean[:n, r], depth, axis=1)
-                denom = np.repeat(x_norm[:n, r], depth, axis=1) * w_norm[r]
-                np.divide(dots - m * w_sum[r], denom, out=out[:, r], where=denom > 0)
-                out[:, r][denom <= 0] = 0.0
-            yield start, out.reshape(n, -1)
+        """Yield (start, V2-L4 pre-responses of images[start : start + chunk]) for checked images."""
+        return batched_bottom_up(images, self.v2_.bottom_up_, self.object_size, self.v2_depth,
+                                 bool(self.center_windows), chunk, self._surround)
 
     def v2_windows(self, images) -> np.ndarray:
         """The window each V2 neuron reads, (N, n_v2, object_size**2), as it learns it.
@@ -509,6 +496,7 @@ class WhereWhatNetwork(BaseEstimator):
         Z = np.zeros((len(bottom), n_top)) if top_down is None else np.asarray(top_down, dtype=np.float64)
         if Z.shape != (len(bottom), n_top) or not np.all(np.isfinite(Z)):
             raise ValueError(f"top_down must be finite numbers of shape ({len(bottom)}, {n_top}), got {Z.shape}")
+        check_finite_scale("top_down", Z)
         out, top = np.empty_like(bottom), np.empty(bottom.shape[1])
         candidates = np.ones(bottom.shape[1], dtype=bool)
         for t in range(len(bottom)):

@@ -1,0 +1,66 @@
+"""The check :func:`cortexdev.io.load` runs on a loaded Where-What Network before it is returned."""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from cortexdev._checks import MAX_COUNT, check_array, check_int, check_learner, is_int
+from cortexdev.layers import InPlaceLayer
+
+__all__ = ["check_network_state"]
+
+
+def check_network_state(net) -> None:
+    """ValueError/TypeError unless the network's parameters are valid and the areas and traces fit them (:func:`cortexdev.io.load`).
+
+    Checks the parameters, the neighbourhood against V2's grid and the
+    sizes of the grids (as :meth:`InPlaceLayer._check_state` does) and,
+    once trained: ``v2_``,
+    ``pp_``, ``it_``, ``pm_``, ``tm_`` initialised InPlaceLayers of the
+    grid, ``n_inputs`` and ``n_top`` the network builds them with (from
+    n_types, input_size, object_size, v2_depth, pp_grid, it_grid);
+    ``v2_crs_``, ``pp_crs_``, ``it_crs_`` finite float64 (area size,
+    input_size**2); ``pp_class_counts_`` int64 (PP size, positions) and
+    ``it_class_counts_`` int64 (IT size, n_types), >= 0;
+    ``n_samples_seen_`` an int >= 0; where present (older files lack
+    them) ``v2_last_fired_`` int64 (V2 size,) in [-1, n_samples_seen_ - 1],
+    ``surround_sigma_`` in [0, input_size**2] (a wider blur is flat over
+    the image) and ``pp_feedback_gain_`` in [0, 1].
+    """
+    sizes = (net.input_size, net.object_size, net.v2_depth)
+    if all(is_int(size) and size >= 1 for size in sizes) and net.input_size >= net.object_size:
+        InPlaceLayer(grid=(net.n_positions, net.n_positions, net.v2_depth), neighbourhood=net.neighbourhood)._check_state()
+    for grid in (net.pp_grid, net.it_grid):  # their sizes, as the areas will be built
+        if isinstance(grid, (tuple, list)):
+            InPlaceLayer(grid=tuple(grid) + (1,))._check_state()
+    net._check_params()
+    state = vars(net)
+    if "v2_" not in state:
+        learned = [name for name in state if name.endswith("_") and not name.startswith("_")]
+        if learned:
+            raise ValueError(f"the network holds {', '.join(learned)} but no v2_ (it is not trained)")
+        return
+    for name, spec in net._layer_specs().items():
+        layer = state.get(name)
+        check_learner(name, layer, InPlaceLayer)
+        if "ages_" not in vars(layer):
+            raise ValueError(f"{name} must be initialised, but it holds no weights")
+        want = (InPlaceLayer(**spec).grid_shape, spec["n_inputs"], spec["n_top"])
+        got = (layer.grid_shape, layer.n_inputs, layer.n_top)
+        if got != want:
+            raise ValueError(f"{name} must have (grid, n_inputs, n_top) = {want} for these parameters, got {got}")
+    pixels, n_pos = net.input_size**2, net.n_positions
+    n_v2, n_pp, n_it = net.v2_.n_neurons, net.pp_.n_neurons, net.it_.n_neurons
+    for name, rows in (("v2_crs_", n_v2), ("pp_crs_", n_pp), ("it_crs_", n_it)):
+        check_array(name, state.get(name), np.float64, (rows, pixels))
+    check_array("pp_class_counts_", state.get("pp_class_counts_"), np.int64, (n_pp, n_pos * n_pos), low=0, high=MAX_COUNT)
+    check_array("it_class_counts_", state.get("it_class_counts_"), np.int64, (n_it, net.n_types), low=0, high=MAX_COUNT)
+    seen = check_int("n_samples_seen_", state.get("n_samples_seen_"))
+    if "v2_last_fired_" in state:
+        check_array("v2_last_fired_", net.v2_last_fired_, np.int64, (n_v2,), low=-1, high=max(seen - 1, -1))
+    for name, high in (("surround_sigma_", float(pixels)), ("pp_feedback_gain_", 1.0)):
+        value = state.get(name, 0.0)
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0.0 <= value <= high:
+            raise ValueError(f"{name} must be a number in [0, {high:g}], got {value!r}")
