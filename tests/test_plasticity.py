@@ -133,3 +133,11 @@ def test_amnesic_mean_bad_input_leaves_state():
     np.testing.assert_array_equal(acc.mean_, before[0])
     np.testing.assert_array_equal(acc.covariance_, before[1])
     assert acc.n_samples_seen_ == before[2]
+
+
+def test_a_long_schedule_is_checked_without_an_array_of_its_ages():
+    """The retention check reads each section's first and last ages, not all t2 of them (a file may ask t2 = 1e12)."""
+    schedule = AmnesicSchedule(t1=20, t2=1e12, c=2.0, r=2000.0)
+    assert schedule.t2 == 1e12
+    with pytest.raises(ValueError, match="negative retention"):
+        AmnesicSchedule(t1=1, t2=1e12, c=1e12)

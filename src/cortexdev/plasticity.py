@@ -89,9 +89,11 @@ class AmnesicSchedule:
         if not self.r > 0:
             raise ValueError(f"AmnesicSchedule.r must be > 0, got {self.r}")
         # Omega >= 0 (Eq. 4.15) needs mu(n) <= n - 1 at every age, so mu(1) = 0:
-        # mu is piecewise linear, so checking the ages up to t2 + 1 and the
-        # final slope 1/r <= 1 covers all n.
-        ages = np.arange(1, int(np.ceil(self.t2)) + 2)
+        # n - 1 - mu(n) is linear on the integer ages of each section, so its
+        # least value there is at a section's first or last age; those ages
+        # and the final slope 1/r <= 1 cover all n, whatever t2 (no array of t2 ages).
+        t1, t2 = int(np.floor(self.t1)), int(np.floor(self.t2))
+        ages = np.array(sorted({1, 2, t1, t1 + 1, t1 + 2, t2, t2 + 1, t2 + 2, int(np.ceil(self.t2)) + 1} - {0}), dtype=np.float64)
         if np.any(amnesic_mu(ages, self) > ages - 1) or (np.isfinite(self.r) and self.r < 1):
             raise ValueError(
                 "AmnesicSchedule would give a negative retention 1 - Phi(n) (it needs mu(n) <= n - 1, "
