@@ -1,8 +1,21 @@
-"""Fixtures shared by the test modules."""
+"""Fixtures shared by the test modules, and one BLAS thread for every test.
+
+Float32 products are exact functions of their inputs only with one BLAS
+thread: with several, OpenBLAS splits a batch differently from a single
+sample, and "a batch equals its samples one by one" holds only to rounding.
+The benchmarks measured one thread faster here anyway (docs/benchmarks.md).
+"""
 
 import json
+import os
 
-import pytest
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
+import pytest  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+threadpool_limits(1)  # in case NumPy was loaded before this file (a plugin), and read the variables then
 
 
 @pytest.fixture
