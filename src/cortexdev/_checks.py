@@ -12,7 +12,7 @@ import numbers
 import numpy as np
 
 __all__ = [
-    "MAX_COUNT", "MAX_MAGNITUDE", "check_array", "check_int", "check_learner", "is_int", "check_unit_interval", "check_schedule", "check_numeric", "check_finite_scale",
+    "MAX_COUNT", "MAX_MAGNITUDE", "check_array", "has_state", "has_learned", "check_int", "check_learner", "is_int", "check_unit_interval", "check_schedule", "check_numeric", "check_finite_scale",
     "check_label_kind", "unchanged_on_error",
 ]
 
@@ -171,3 +171,25 @@ def check_learner(name: str, value, cls) -> None:
     if not isinstance(value, cls):
         names = " or ".join(c.__qualname__ for c in (cls if isinstance(cls, tuple) else (cls,)))
         raise ValueError(f"{name} must be a {names}, got {type(value).__qualname__}")
+
+
+def has_state(obj, names, what: str) -> bool:
+    """True if ``obj`` holds every attribute in ``names``, False if it holds none; ValueError if only some (for ``_check_state``).
+
+    ``what`` names the object in the message, e.g. "the layer".
+    """
+    present = [name for name in names if name in vars(obj)]
+    if present and len(present) < len(names):
+        raise ValueError(f"{what} holds {', '.join(present)} but not all of {', '.join(names)}")
+    return bool(present)
+
+
+def has_learned(obj, key: str, what: str, suffix: str = "") -> bool:
+    """True if ``obj`` holds ``key``; False if it holds no learned attribute (``name_``); ValueError if it holds some but not ``key``."""
+    if key in vars(obj):
+        return True
+    learned = [name for name in vars(obj) if name.endswith("_") and not name.startswith("_")]
+    if learned:
+        raise ValueError(f"{what} holds {', '.join(learned)} but no {key}{suffix}")
+    return False
+

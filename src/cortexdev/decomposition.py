@@ -25,7 +25,9 @@ from numba import njit
 from sklearn.base import BaseEstimator, ClassNamePrefixFeaturesOutMixin, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from cortexdev._checks import check_array, check_finite_scale, check_int, check_schedule, is_int, unchanged_on_error
+from cortexdev._checks import (
+    check_array, check_finite_scale, check_int, check_schedule, has_state, is_int, unchanged_on_error,
+)
 from cortexdev.io import register
 from cortexdev.plasticity import learning_rate
 
@@ -226,14 +228,11 @@ class CCIPCA(ClassNamePrefixFeaturesOutMixin, TransformerMixin, BaseEstimator):
         """
         state = vars(self)
         names = ("components_", "explained_variance_", "mean_", "n_samples_seen_", "n_components_", "n_features_in_")
-        learned = [name for name in names if name in state]
-        if not learned:
+        if not has_state(self, names, "the estimator"):
             check_schedule(self.schedule)
             if self.n_components is not None:
                 check_int("n_components", self.n_components, low=1)
             return
-        if len(learned) < len(names):
-            raise ValueError(f"the estimator holds {', '.join(learned)} but not all of {', '.join(names)}")
         d = check_int("n_features_in_", self.n_features_in_, low=1)
         k = self._check_params(d)
         if self.n_components_ != k:

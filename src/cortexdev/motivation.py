@@ -39,7 +39,9 @@ from typing import Protocol
 
 import numpy as np
 
-from cortexdev._checks import MAX_COUNT, check_array, check_finite_scale, check_schedule, check_unit_interval, is_int
+from cortexdev._checks import (
+    MAX_COUNT, check_array, check_finite_scale, check_schedule, check_unit_interval, has_state, is_int,
+)
 from cortexdev.io import register
 from cortexdev.plasticity import learning_rate
 
@@ -367,13 +369,9 @@ class MotivationalSystem:
         [0, n_actions), finite reward) with a non-empty queue; the generator.
         """
         self._check_params()
-        state = vars(self)
         names = ("q_values_", "ages_", "visits_", "action_updates_", "queue_", "pending_", "_rng")
-        present = [name for name in names if name in state]
-        if not present:
+        if not has_state(self, names, "the system"):
             return
-        if len(present) < len(names):
-            raise ValueError(f"the system holds {', '.join(present)} but not all of {', '.join(names)}")
         n = len(check_array("ages_", self.ages_, np.int64, (None,), low=0, high=MAX_COUNT))
         if n > self.max_states:
             raise ValueError(f"the table holds {n} states, more than max_states={self.max_states}")

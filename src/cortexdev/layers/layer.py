@@ -27,7 +27,8 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from cortexdev._checks import (
-    MAX_COUNT, check_array, check_finite_scale, check_numeric, check_schedule, check_unit_interval, is_int,
+    MAX_COUNT, check_array, check_finite_scale, check_numeric, check_schedule, check_unit_interval, has_state,
+    is_int,
 )
 from cortexdev.io import register
 from cortexdev.layers import kernels
@@ -207,11 +208,8 @@ class InPlaceLayer(BaseEstimator):
             n *= int(side)  # in Python ints: n_neurons (numpy) would wrap around past int64
         if n > MAX_COUNT:
             raise ValueError(f"grid {self.grid!r} holds {n} neurons, more than {MAX_COUNT}")
-        learned = [name for name in ("bottom_up_", "top_down_", "ages_") if name in vars(self)]
-        if not learned:
+        if not has_state(self, ("bottom_up_", "top_down_", "ages_"), "the layer"):
             return
-        if len(learned) < 3:
-            raise ValueError(f"the layer holds {', '.join(learned)} but not all of bottom_up_, top_down_, ages_")
         n = self.n_neurons
         check_array("bottom_up_", self.bottom_up_, np.float64, (n, self.n_inputs))
         if self.n_top:

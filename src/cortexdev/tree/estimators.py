@@ -16,7 +16,9 @@ from sklearn.base import BaseEstimator, ClassifierMixin, RegressorMixin
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from cortexdev._checks import check_finite_scale, check_label_kind, check_learner, is_int, unchanged_on_error
+from cortexdev._checks import (
+    check_finite_scale, check_label_kind, check_learner, has_learned, is_int, unchanged_on_error,
+)
 from cortexdev.io import register
 from cortexdev.tree.statistics import check_tree_params
 from cortexdev.tree.tree import HDRTree
@@ -170,12 +172,9 @@ class _HDRBase(BaseEstimator):
         n_features_in_ strings.
         """
         self._check_params()
-        state = vars(self)
-        if "tree_" not in state:
-            learned = [name for name in state if name.endswith("_") and not name.startswith("_")]
-            if learned:
-                raise ValueError(f"the estimator holds {', '.join(learned)} but no tree_")
+        if not has_learned(self, "tree_", "the estimator"):
             return
+        state = vars(self)
         tree = self.tree_
         check_learner("tree_", tree, HDRTree)
         if (tree.balanced, tree.classification) != (self._balanced, self._classification):

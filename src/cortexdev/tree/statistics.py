@@ -49,7 +49,7 @@ import numbers
 import numpy as np
 from numba import njit
 
-from cortexdev._checks import check_array, check_int, check_schedule, is_int
+from cortexdev._checks import check_array, check_int, check_schedule, has_state, is_int
 from cortexdev.io import register
 from cortexdev.plasticity import DEFAULT_SCHEDULE, AmnesicSchedule, phi_scalar
 
@@ -207,13 +207,10 @@ class NodeStatistics:
         if isinstance(n_s, bool) or not isinstance(n_s, numbers.Real) or not 0 < n_s < np.inf:
             raise ValueError(f"euclidean_samples must be a finite number > 0, got {n_s!r}")
         check_schedule(self.schedule)
-        state = vars(self)
         names = ("x_means_", "y_means_", "counts_", "centre_", "basis_", "covariances_", "stale_")
-        present = [name for name in names if name in state]
-        if not present:
+        if not has_state(self, names, "the statistics"):
             return
-        if len(present) < len(names):
-            raise ValueError(f"the statistics hold {', '.join(present)} but not all of {', '.join(names)}")
+        state = vars(self)
         k, d = check_array("x_means_", self.x_means_, np.float64, (None, None)).shape
         if k > q:
             raise ValueError(f"x_means_ holds {k} clusters, more than n_clusters={q}")

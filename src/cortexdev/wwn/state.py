@@ -6,7 +6,7 @@ import numbers
 
 import numpy as np
 
-from cortexdev._checks import MAX_COUNT, check_array, check_int, check_learner, is_int
+from cortexdev._checks import MAX_COUNT, check_array, check_int, check_learner, has_learned, is_int
 from cortexdev.layers import InPlaceLayer
 
 __all__ = ["check_network_state"]
@@ -36,12 +36,9 @@ def check_network_state(net) -> None:
         if isinstance(grid, (tuple, list)):
             InPlaceLayer(grid=tuple(grid) + (1,))._check_state()
     net._check_params()
-    state = vars(net)
-    if "v2_" not in state:
-        learned = [name for name in state if name.endswith("_") and not name.startswith("_")]
-        if learned:
-            raise ValueError(f"the network holds {', '.join(learned)} but no v2_ (it is not trained)")
+    if not has_learned(net, "v2_", "the network", " (it is not trained)"):
         return
+    state = vars(net)
     for name, spec in net._layer_specs().items():
         layer = state.get(name)
         check_learner(name, layer, InPlaceLayer)
