@@ -17,7 +17,9 @@ def test_filters_command_writes_metrics_figures_and_bank(tmp_path):
     assert result.exit_code == 0, result.output
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["n_kept"] == 40
-    assert 0.0 <= metrics["statistics"]["receptive_field"]["fraction_oriented"] <= 1.0
+    rf = metrics["statistics"]["receptive_field"]
+    # Developed filters are oriented far more often than the 5 % of random filters past the null's 95th percentile.
+    assert rf["orientation_index_median"] > rf["orientation_index_null_median"] and rf["fraction_oriented"] > 0.2
     assert (out / "filters.png").stat().st_size > 1000
     assert "dissertation" in (out / "report.md").read_text()
     assert io.load(out / "filter_bank.safetensors").weights_.shape[0] == 40

@@ -140,4 +140,5 @@ def test_pathway_command_end_to_end(tmp_path):
     narrow = seeds["class_sets"]["narrow"]
     assert narrow["per_seed"][0]["pathway"]["accuracy"] == m["table_4_3"]["pathway"]["accuracy_mean"]
     assert narrow["pathway"]["accuracy"]["mean"] == pytest.approx(np.mean([r["pathway"]["accuracy"] for r in narrow["per_seed"]]))
-    assert 0 <= narrow["pathway"]["beats_knn"] <= 2 and "Table 4.3 over scene seeds 0, 1" in text
+    wins = sum(p > k for p, k in zip(narrow["pathway"]["accuracy"]["seeds"], narrow["knn"]["accuracy"]["seeds"]))
+    assert narrow["pathway"]["beats_knn"] == wins and "Table 4.3 over scene seeds 0, 1" in text

@@ -21,7 +21,8 @@ def test_trees_command_writes_metrics_figures_and_report(tmp_path):
     assert timing["balance_steps"] > 0 and timing["redistributions"] > 0
     (row,) = metrics["retrieval"]
     assert row["n_prototypes"] == 600 and row["speedup"] > 0
-    assert 0.0 <= row["lbihdr_accuracy"] <= 1.0
+    # The tree's coarse-to-fine search answers as brute-force 1-NN does on most queries, and as accurately.
+    assert row["agreement"] > 0.8 and row["lbihdr_accuracy"] >= row["knn_accuracy"] - 0.1
     assert set(metrics["accuracy"]) == {"digits", "two_class_high_dim", "regression_stream"}
     assert metrics["accuracy"]["digits"]["methods"]["LBIHDR"]["score"] > 0.8
     for name in ("update_times.png", "retrieval.png"):
