@@ -110,10 +110,13 @@ def make_pathway():
     return SensorimotorPathway(grid=(3, 3), sparse_coding=False).fit(*_blobs())
 
 
-def use_pathway(model):
-    X, y = _blobs(6, seed=5)
+def _predict_then_learn(model, X, y):
     model.predict(X)
     model.partial_fit(X, y)
+
+
+def use_pathway(model):
+    _predict_then_learn(model, *_blobs(6, seed=5))
 
 
 def make_coded_pathway():
@@ -124,9 +127,7 @@ def make_coded_pathway():
 
 
 def use_coded_pathway(model):
-    X, y = _windows(4, seed=6)
-    model.predict(X)
-    model.partial_fit(X, y)
+    _predict_then_learn(model, *_windows(4, seed=6))
 
 
 def make_coder():
