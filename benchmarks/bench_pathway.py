@@ -36,7 +36,7 @@ import time
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from cortexdev.data import natural_images
-from cortexdev.pathway import SceneConfig, SensorimotorPathway, SparseCoder, develop_filters, simulate
+from cortexdev.pathway import LITERAL, SceneConfig, SensorimotorPathway, SparseCoder, develop_filters, simulate
 
 TARGET_TRAIN_MS, TARGET_TEST_MS = 2.0, 1.0
 DISSERTATION_TRAIN_MS, DISSERTATION_TEST_MS = 110.4, 43.0
@@ -73,7 +73,7 @@ def main() -> None:
 
     rows = {}
     with threadpool_limits(limits=1):
-        model = SensorimotorPathway(coder=coder)
+        model = SensorimotorPathway(**{**LITERAL, "coder": coder})
         rows["pathway"] = {
             "train_ms": best_ms(lambda: model.fit(X[train], y[train]), n_train, repeats),
             "test_ms": best_ms(lambda: model.predict(X[test]), n_test, repeats),

@@ -50,7 +50,7 @@ from cortexdev.data import natural_images
 from cortexdev.experiments.protocol import evaluate, sequential_folds, shuffled_folds
 from cortexdev.experiments.summary import Progress, no_progress
 from cortexdev.pathway.filters import develop_filters
-from cortexdev.pathway.network import SensorimotorPathway
+from cortexdev.pathway.network import LITERAL, SensorimotorPathway
 from cortexdev.pathway.scenes import CLASS_SETS, TEN_CLASSES, SceneConfig, WindowSet, class_set_scene, simulate
 from cortexdev.pathway.sparse import SparseCoder
 from cortexdev.tree import IHDRClassifier
@@ -210,7 +210,7 @@ def _make(name: str, coder: SparseCoder, config: Config, **overrides):
         return IHDRClassifier()
     params = {"grid": tuple(config.grid), "alpha": config.alpha, "coder": coder}
     params.update(overrides)
-    return SensorimotorPathway(**params)
+    return SensorimotorPathway(**{**LITERAL, **params})
 
 
 def _partial_fit(model, X, y, classes):

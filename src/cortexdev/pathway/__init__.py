@@ -2,12 +2,13 @@
 
 from cortexdev.pathway.attention import PinholeCamera, attention_windows, cut_window, effective_returns, window_box
 from cortexdev.pathway.filters import FilterBank, develop_filters
-from cortexdev.pathway.network import SensorimotorPathway
+from cortexdev.pathway.network import LITERAL, SensorimotorPathway
 from cortexdev.pathway.scenes import TEN_CLASSES, TWO_CLASSES, SceneConfig, WindowSet, simulate
 from cortexdev.pathway.sparse import SparseCoder, default_filter_bank
 
 __all__ = [
     "FilterBank",
+    "LITERAL",
     "PinholeCamera",
     "SceneConfig",
     "SensorimotorPathway",

@@ -53,10 +53,18 @@ from cortexdev._checks import (
     unchanged_on_error,
 )
 from cortexdev.io import register
-from cortexdev.layers import InPlaceLayer, kernels, neighbourhood_offsets
+from cortexdev.layers import InPlaceLayer, growth, kernels, neighbourhood_offsets
 from cortexdev.pathway.sparse import SparseCoder
 
-__all__ = ["SensorimotorPathway"]
+__all__ = ["SensorimotorPathway", "LITERAL"]
+
+LITERAL = {
+    "grid": (15, 15), "neighbourhood": (3, 3), "sparse_coding": True, "recruit": "first", "readout_k": 1, "centre": False,
+}
+"""The dissertation's pathway (§4.6-4.7, Alg. 1): ``SensorimotorPathway(**LITERAL)``; the chapter-4 job runs it."""
+
+CENTRE_FEATURES = 64
+"""``centre="auto"`` centres samples with at least this many features (an 8×8 window)."""
 
 _LEARNED = ("classes_", "layer2_", "layer3_", "n_initialised_", "n_samples_seen_", "n_features_in_", "feature_names_in_")
 
@@ -67,17 +75,22 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
 
     Parameters
     ----------
-    grid : (rows, cols), default (15, 15)
-        Layer-2 neuron grid; its size is the number of initialising samples.
+    grid : (rows, cols), default (40, 50)
+        Layer-2 neuron grid: at most rows × cols neurons (the dissertation: 15 × 15).
     alpha : float in [0, 1], default 0.3
         Weight of the top-down (motor) cosine in layer 2's pre-response (Eq. 4.10).
     k : int, default 1
         Layer-2 winners per sample (Alg. 1 line 10).
-    neighbourhood : tuple of odd int or None, default (3, 3)
-        Grid box around each winner that fires and learns with it (Alg. 1 line 11).
-    sparse_coding : bool, default True
-        Layer 1 on: code each window with ``coder``. Off: layer 2 sees the
-        raw features (pixels), and any number of features is accepted.
+    neighbourhood : tuple of odd int or None, default None
+        Grid box around each winner that fires and learns with it (Alg. 1
+        line 11; the dissertation: (3, 3)). With a grid that is not
+        topographically ordered the neighbours are unrelated prototypes, and
+        their updates blur them: at 2 000 neurons, (3, 3) costs 4.6 points on
+        10 000 Fashion-MNIST samples (docs/design-notes.md).
+    sparse_coding : bool, default False
+        Layer 1 on: code each window with ``coder`` (the dissertation's
+        pathway). Off: layer 2 sees the features (pixels) themselves, and any
+        number of features is accepted.
     top_down : bool, default True
         Layer 2 gets top-down input from the motor; off means alpha = 0 and no
         top-down weights.
@@ -89,6 +102,32 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         Layer 1; None means ``SparseCoder()`` with the default filter bank.
     schedule : AmnesicSchedule or None
         Plasticity of both layers; None means t1=20, t2=200, c=2, r=2000 (Alg. 1 line 16).
+    recruit : {"fair", "first"}, default "fair"
+        How layer-2 neurons come into use. "first" is §4.7.1: the first
+        rows × cols samples become the neurons. "fair" is
+        :mod:`cortexdev.layers.growth`'s recruitment: a sample gets a new
+        neuron where the bottom-up winner is of another class, or where its
+        class holds less than its share of the neurons; a full layer merges
+        its youngest neuron of the largest class into that class's nearest
+        one to make room. Needs ``top_down`` and ``tied_weights``.
+    readout_k : int, default 5
+        Layer-2 neurons that fire at test time. 1 is the dissertation's test
+        (the winner and its grid neighbours, motor cosine read-out); more is
+        the population read-out of :mod:`cortexdev.layers.growth`: the best
+        ``readout_k`` matches fire with ``exp(sharpness (c - c_max))`` and
+        vote with their class.
+    sharpness : float >= 0, default 70.0
+        Slope of the population read-out's weights, per unit of pre-response
+        (at test time the pre-response is (1 - alpha) times the cosine).
+    centre : bool or "auto", default "auto"
+        Without sparse coding, subtract each sample's mean feature before
+        layer 2 (the DC removal that the sparse coder does per receptive
+        field), so that layer 2 compares the window's pattern, not its
+        brightness; the dissertation's layer 2 sees the window as it is.
+        "auto" centres samples of at least ``CENTRE_FEATURES`` (64, an 8×8
+        window) features: a sample's mean is a window's brightness, but
+        over a few unrelated features it is no such thing (two features
+        centred are one).
 
     Attributes
     ----------
@@ -106,10 +145,11 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
     Notes
     -----
     With ``sparse_coding=False`` the pathway passes scikit-learn's
-    ``check_estimator`` except ``check_estimators_dtypes``, whose integer
-    data holds an all-zero row: a cosine with a zero vector is undefined, and
-    the pathway says so (ValueError) rather than guess. With sparse coding on
-    it takes only 56×56 windows, which the generic checks do not make.
+    ``check_estimator``. An all-zero input (a blank window, or a uniform one
+    after centring or sparse coding) has no direction: it teaches nothing
+    (it is counted in ``n_samples_seen_``) and at test time layer 2 stays
+    silent and every class gets probability 1 / n_classes. With sparse
+    coding on, windows are square; a default coder is built for their side.
 
     X must be finite with every |value| <= 1e75 (``cortexdev._checks.MAX_MAGNITUDE``),
     and a later ``partial_fit`` must bring labels of the kind (strings or
@@ -126,15 +166,19 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
 
     def __init__(
         self,
-        grid=(15, 15),
+        grid=(40, 50),
         alpha=0.3,
         k=1,
-        neighbourhood=(3, 3),
-        sparse_coding=True,
+        neighbourhood=None,
+        sparse_coding=False,
         top_down=True,
         tied_weights=True,
         coder=None,
         schedule=None,
+        recruit="fair",
+        readout_k=5,
+        sharpness=70.0,
+        centre="auto",
     ):
         self.grid = grid
         self.alpha = alpha
@@ -145,6 +189,10 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         self.tied_weights = tied_weights
         self.coder = coder
         self.schedule = schedule
+        self.recruit = recruit
+        self.readout_k = readout_k
+        self.sharpness = sharpness
+        self.centre = centre
 
     # ------------------------------------------------------------ checks
     def _check_params(self) -> None:
@@ -156,6 +204,8 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         if not is_int(self.k) or not 1 <= self.k <= grid[0] * grid[1]:
             raise ValueError(f"k must be an integer in [1, {grid[0] * grid[1]}], got {self.k!r}")
         check_unit_interval("alpha", self.alpha)
+        if self.centre != "auto" and not isinstance(self.centre, (bool, np.bool_)):
+            raise TypeError(f"centre must be a bool or 'auto', got {self.centre!r}")
         for name in ("sparse_coding", "top_down", "tied_weights"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise TypeError(f"{name} must be a bool, got {type(getattr(self, name)).__name__}")
@@ -163,26 +213,40 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             raise TypeError(f"coder must be a SparseCoder or None, got {type(self.coder).__name__}")
         check_schedule(self.schedule)
         neighbourhood_offsets(self.neighbourhood)
+        if self.recruit not in ("fair", "first"):
+            raise ValueError(f"recruit must be 'fair' or 'first', got {self.recruit!r}")
+        if self.recruit == "fair" and not (self.top_down and self.tied_weights):
+            raise ValueError("recruit='fair' reads each neuron's class from its tied top-down weights: "
+                             f"it needs top_down=True and tied_weights=True, got {self.top_down} and {self.tied_weights}")
+        if not is_int(self.readout_k) or not 1 <= self.readout_k <= grid[0] * grid[1]:
+            raise ValueError(f"readout_k must be an integer in [1, {grid[0] * grid[1]}], got {self.readout_k!r}")
+        if isinstance(self.sharpness, bool) or not isinstance(self.sharpness, (int, float)) or not 0 <= self.sharpness <= 1e6:
+            raise ValueError(f"sharpness must be a number in [0, 1e6], got {self.sharpness!r}")
 
     @property
     def layer1(self) -> SparseCoder | None:
-        """The sparse coder, or None when ``sparse_coding`` is off."""
+        """The sparse coder, or None when ``sparse_coding`` is off.
+
+        Without a ``coder``, the default filter bank codes windows of the
+        side the pathway was fitted on (56 before it is fitted).
+        """
         if not self.sparse_coding:
             return None
-        return SparseCoder() if self.coder is None else self.coder
+        if self.coder is not None:
+            return self.coder
+        n_features = vars(self).get("n_features_in_", 56 * 56)
+        side = int(round(np.sqrt(n_features)))
+        if side * side != n_features:
+            raise ValueError(f"sparse coding reads square windows, flattened: got {n_features} features, not a square")
+        return SparseCoder(window_size=side)
 
     def _code(self, X) -> np.ndarray:
-        """Layer 1's output for validated features X: sparse codes, or X itself."""
+        """Layer 1's output for validated features X: sparse codes, or X itself (centred with ``centre``)."""
         coder = self.layer1
-        S = X if coder is None else coder.transform(X)
-        zero = ~np.any(S != 0, axis=1)
-        if np.any(zero):
-            what = "sparse code" if coder is not None else "feature vector"
-            raise ValueError(
-                f"sample(s) {np.flatnonzero(zero)[:5].tolist()} give an all-zero {what}: layer 2's "
-                "cosine pre-response is undefined (a uniform window has no contrast to code)"
-            )
-        return S
+        if coder is not None:
+            return coder.transform(X)
+        centre = self.centre if self.centre != "auto" else X.shape[1] >= CENTRE_FEATURES
+        return X - X.mean(axis=1, keepdims=True) if centre else X
 
     # ----------------------------------------------------------- learning
     def fit(self, X, y):
@@ -254,6 +318,20 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         self.classes_ = classes
 
     def _learn(self, S: np.ndarray, y: np.ndarray) -> None:
+        n_samples = len(S)
+        signal = np.any(S != 0, axis=1)  # an all-zero code has no direction: nothing to learn
+        if not np.all(signal):
+            S, y = S[signal], y[signal]
+        if self.recruit == "fair":
+            L2, L3 = self.layer2_, self.layer3_
+            self.n_initialised_ = int(growth.tied_growth(
+                L2.area(), L3.area(), np.ascontiguousarray(S), np.searchsorted(self.classes_, y).astype(np.int64),
+                int(self.n_initialised_), int(self.k), neighbourhood_offsets(self.neighbourhood),
+                np.zeros((len(S), L2.n_neurons)),
+            ))
+            L2.top_down_ = np.ascontiguousarray(L3.bottom_up_.T)
+            self.n_samples_seen_ += n_samples
+            return
         motor = (y[:, None] == self.classes_[None, :]).astype(np.float64)
         Z = motor if self.top_down else None
         L2 = self.layer2_
@@ -297,7 +375,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
                 responses[n_init:] = L2.update(S[n_init:], None if Z is None else Z[n_init:])
             # Layer 3 learns from layer 2's training responses; the motor is imposed (y3 = m).
             L3.learn(responses, response=motor, firing=motor.astype(bool))
-        self.n_samples_seen_ += len(S)
+        self.n_samples_seen_ += n_samples
 
     def _candidates(self, n_samples: int):
         """Layer-2 neurons allowed to win: the initialised ones (None once all are)."""
@@ -313,16 +391,35 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         """Layer 2's testing responses (n, rows × cols): no motor imposed, top-down silent."""
         check_is_fitted(self, "classes_")
         X = validate_data(self, X, reset=False, dtype=np.float64)
+        check_finite_scale("X", X)
         S = self._code(X)
-        return self.layer2_.respond(S, candidates=self._candidates(len(S)))
+        signal = np.any(S != 0, axis=1)  # an all-zero code leaves layer 2 silent
+        L2 = self.layer2_
+        Y2 = np.zeros((len(S), L2.n_neurons))
+        if not np.any(signal) or self.n_initialised_ == 0:
+            return Y2
+        S = S[signal]
+        if self.readout_k == 1:
+            Y2[signal] = L2.respond(S, candidates=self._candidates(len(S)))
+        else:
+            C = L2.pre_response(S)  # Z = None: the top-down term is silent at test time
+            Y = np.zeros_like(C)
+            growth.population_response(C, np.ones(len(S)), int(self.n_initialised_), int(self.readout_k),
+                                       float(self.sharpness), Y)
+            Y2[signal] = Y
+        return Y2
 
     def motor_response(self, X) -> np.ndarray:
-        """Cosine of each motor neuron's weights with layer 2's response, (n, n_classes)."""
+        """The motor's response to layer 2's, (n, n_classes): its cosine with each motor neuron's weights
+        (``readout_k=1``), or the population vote of :func:`cortexdev.layers.growth.class_votes`."""
         Y2 = self.layer2_response(X)
         active = np.any(Y2 != 0, axis=1)
         motor = np.zeros((len(Y2), len(self.classes_)))
         if np.any(active):
-            motor[active] = self.layer3_.pre_response(Y2[active])
+            if self.readout_k == 1:
+                motor[active] = self.layer3_.pre_response(Y2[active])
+            else:
+                motor[active] = growth.class_votes(Y2[active], self.layer3_.bottom_up_)
         return motor
 
     def predict_proba(self, X) -> np.ndarray:
