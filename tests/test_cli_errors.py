@@ -35,6 +35,8 @@ CASES = [
     (["filters", "--out", "{tmp}/a_file"], "--out"),
     (["pathway", "--out", "{tmp}/a_file"], "--out"),
     (["trees", "--out", "{tmp}/a_file"], "--out"),
+    (["suite", "--out", "{tmp}/a_file"], "--out"),
+    (["suite", "--datasets", "cifar"], "--datasets"),
     (["navigation", "collect", "--out", "{tmp}/a_file"], "--out"),
     (["navigation", "table", "--recordings", "{tmp}/missing"], "--recordings"),
     (["navigation", "table", "--recordings", "{tmp}/texts"], "--recordings"),

@@ -195,8 +195,6 @@ def _motivation():
 
 def _pathway():
     X, y = _blobs(30, 4)
-    zero = X.copy()
-    zero[3] = 0.0
     return Learner(
         make=lambda: SensorimotorPathway(grid=(3, 3), sparse_coding=False), X=X, rest=(y,),
         learn=lambda m, X, r: m.partial_fit(X, *r), fit=lambda m, X, r: m.fit(X, *r),
@@ -204,10 +202,11 @@ def _pathway():
                   ("continuous", (y + 0.5,)), ("one short", (y[:-1],))],
         fitted_only=("strings", "numeric strings"),
         bad_params=[{"alpha": 2.0}, {"k": 0}, {"grid": (0, 3)}, {"neighbourhood": (2, 2)}, {"coder": "gabor"},
-                    {"sparse_coding": "no"}, {"schedule": "fast"}],
+                    {"sparse_coding": "no"}, {"schedule": "fast"}, {"recruit": "best"}, {"readout_k": 0},
+                    {"sharpness": -1.0}, {"centre": "yes"}, {"tied_weights": False}],
         queries=[lambda m, X: m.predict(X)],
-        extra={"labels": [("string classes", lambda m: m.partial_fit(X, y, classes=["a"]))],
-               "empty": [("an all-zero sample", lambda m: m.partial_fit(zero, y))]},
+        # An all-zero sample is legal (a blank window): it teaches nothing, so the call is not "bad".
+        extra={"labels": [("string classes", lambda m: m.partial_fit(X, y, classes=["a"]))]},
     )
 
 

@@ -305,6 +305,42 @@ def trees(
     _run(experiment, report, config, out)
 
 
+@app.command()
+def suite(
+    out: Path = typer.Option(Path("runs/suite"), help="Output directory."),
+    datasets: str = typer.Option(None, help="Comma-separated data sets: fashion-mnist, mnist, scenes (default: all)."),
+    learners: str = typer.Option(
+        None, help="Comma-separated learners: pathway, lbihdr, 1-nn, 1-nn reservoir, sgd, mlp, hoeffding (default: all)."),
+    n_train: int = typer.Option(None, min=1, help="Training samples per data set, a stratified sample of the shuffle (default: all)."),
+    n_test: int = typer.Option(None, min=1, help="Held-out test samples per data set, stratified (default: all)."),
+    chunk: int = typer.Option(100, min=1, help="Samples per prequential chunk (predicted, then learned)."),
+    class_incremental: bool = typer.Option(True, help="Run the class-incremental study on --incremental-datasets."),
+    incremental_datasets: str = typer.Option(
+        "fashion-mnist", help="Comma-separated data sets of the class-incremental study, among --datasets."),
+    reservoir_capacity: int = typer.Option(
+        None, min=1, help="Samples the 1-NN reservoir holds (default: as many as the pathway's prototypes)."),
+    river_max_train: int = typer.Option(None, min=1, help="Training samples the river tree learns (default: all)."),
+    seed: int = typer.Option(0, help="Random seed."),
+) -> None:
+    """Online benchmark suite: the pathway and its peers on real image streams, prequential, one pass (issue 16)."""
+    from cortexdev.experiments import suite as experiment
+    from cortexdev.experiments import suite_report as report
+
+    def names(text: str | None) -> tuple | None:
+        return None if text is None else tuple(name.strip() for name in text.split(",") if name.strip())
+
+    _check_out(out)
+    chosen = {"datasets": names(datasets), "learners": names(learners),
+              "incremental_datasets": names(incremental_datasets) if class_incremental else ()}
+    config = experiment.Config(**{k: v for k, v in chosen.items() if v is not None}, n_train=n_train, n_test=n_test,
+                               chunk=chunk, reservoir_capacity=reservoir_capacity, river_max_train=river_max_train, seed=seed)
+    found = experiment.problems(config)
+    if found:
+        field, message = found[0]
+        _fail(f"--{field.replace('_', '-')}", message)
+    _run(experiment, report, config, out)
+
+
 navigation_app = typer.Typer(help="Vision-based navigation on Gymnasium CarRacing (chapter 2).", no_args_is_help=True)
 app.add_typer(navigation_app, name="navigation")
 

@@ -16,6 +16,9 @@ module                    concept
 ``navigation``            Table 2.1 and the closed loop on CarRacing (chapter 2)
 ``wwn``                   the Where-What Network (§5.8) and its literal variants
 ``wwn_baseline``          the two-head CNN peer of the Where-What Network
+``suite``                 online benchmark suite on real image streams: prequential
+                          pass, held-out test, class-incremental tasks, peers
+``streams``               the suite's data streams and its learners' one protocol
 ``protocol``              folds, the fold evaluation, per-sample timing
 ``summary``               the progress callback and the summary table every run
                           hands the command line

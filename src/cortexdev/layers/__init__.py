@@ -7,6 +7,8 @@ part                   what it is
                        top-k competition with grid neighbourhoods (Eq. 4.6, 5.4),
                        recruitment, the amnesic Hebbian update (Eq. 4.11, 5.7) and
                        norm upkeep, on one :class:`~cortexdev.layers.kernels.Area`
+``growth``             a supervised layer's recruitment by error and fair share
+                       (with merging once full) and its population read-out
 ``InPlaceLayer``       a layer's state (``bottom_up_``, ``top_down_``, ``ages_``,
                        grid) and its batched API on those kernels
 =====================  ===========================================================
@@ -16,7 +18,7 @@ five areas are InPlaceLayers; their networks wire the kernels, and hold no
 copy of the arithmetic.
 """
 
-from cortexdev.layers import kernels
+from cortexdev.layers import growth, kernels
 from cortexdev.layers.layer import InPlaceLayer, gaussian_template, neighbourhood_offsets
 
-__all__ = ["InPlaceLayer", "gaussian_template", "kernels", "neighbourhood_offsets"]
+__all__ = ["InPlaceLayer", "gaussian_template", "growth", "kernels", "neighbourhood_offsets"]

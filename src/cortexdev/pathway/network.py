@@ -49,7 +49,7 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, column_or_1d, validate_data
 
 from cortexdev._checks import (
-    check_finite_scale, check_int, check_label_kind, check_learner, check_schedule, check_unit_interval, is_int,
+    MAX_COUNT, check_finite_scale, check_int, check_label_kind, check_learner, check_schedule, check_unit_interval, is_int,
     unchanged_on_error,
 )
 from cortexdev.io import register
@@ -115,7 +115,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         (the winner and its grid neighbours, motor cosine read-out); more is
         the population read-out of :mod:`cortexdev.layers.growth`: the best
         ``readout_k`` matches fire with ``exp(sharpness (c - c_max))`` and
-        vote with their class.
+        vote with their class (all of them, in a layer with fewer neurons).
     sharpness : float >= 0, default 70.0
         Slope of the population read-out's weights, per unit of pre-response
         (at test time the pre-response is (1 - alpha) times the cosine).
@@ -218,8 +218,8 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         if self.recruit == "fair" and not (self.top_down and self.tied_weights):
             raise ValueError("recruit='fair' reads each neuron's class from its tied top-down weights: "
                              f"it needs top_down=True and tied_weights=True, got {self.top_down} and {self.tied_weights}")
-        if not is_int(self.readout_k) or not 1 <= self.readout_k <= grid[0] * grid[1]:
-            raise ValueError(f"readout_k must be an integer in [1, {grid[0] * grid[1]}], got {self.readout_k!r}")
+        if not is_int(self.readout_k) or not 1 <= self.readout_k <= MAX_COUNT:
+            raise ValueError(f"readout_k must be an integer in [1, {MAX_COUNT}], got {self.readout_k!r}")
         if isinstance(self.sharpness, bool) or not isinstance(self.sharpness, (int, float)) or not 0 <= self.sharpness <= 1e6:
             raise ValueError(f"sharpness must be a number in [0, 1e6], got {self.sharpness!r}")
 
