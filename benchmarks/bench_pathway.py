@@ -92,7 +92,7 @@ def main() -> None:
         try:
             from cortexdev.tree import IHDRClassifier
 
-            ihdr = IHDRClassifier()
+            ihdr = IHDRClassifier(n_active=1)
             rows["ihdr"] = {
                 "train_ms": best_ms(lambda: ihdr.fit(X[train], y[train]), n_train, repeats),
                 "test_ms": best_ms(lambda: ihdr.predict(X[test]), n_test, repeats),

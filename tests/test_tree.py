@@ -89,8 +89,9 @@ def test_lbihdr_beats_ihdr_on_the_two_class_high_dimensional_case(seed):
     rng = np.random.default_rng(seed)
     X, y, centres = two_class_blobs(1500, 300, rng, separation=6.0)
     X_test, y_test, _ = two_class_blobs(600, 300, rng, centres, separation=6.0)
-    ihdr = IHDRClassifier(random_state=0).fit(X, y).score(X_test, y_test)
-    lbihdr = LBIHDRClassifier(random_state=0).fit(X, y).score(X_test, y_test)
+    # §2.4.2's claim is about the greedy path (n_active=1): IHDR's MDF subspace carries no class information there.
+    ihdr = IHDRClassifier(n_active=1, random_state=0).fit(X, y).score(X_test, y_test)
+    lbihdr = LBIHDRClassifier(n_active=1, random_state=0).fit(X, y).score(X_test, y_test)
     assert lbihdr > ihdr + 0.02, (ihdr, lbihdr)
 
 
@@ -106,6 +107,8 @@ def test_lbihdr_is_no_worse_than_ihdr_on_digits_and_close_to_1nn():
     for n_active in (1, 2):
         assert scores["LBIHDRClassifier", n_active] >= scores["IHDRClassifier", n_active] - 0.005, scores
     assert scores["LBIHDRClassifier", 2] >= knn - 0.02, (scores, knn)
+    default = LBIHDRClassifier(random_state=0).fit(X[:1300], y[:1300]).score(X[1300:], y[1300:])
+    assert default >= knn - 0.01 and default >= scores["LBIHDRClassifier", 1], (default, scores, knn)  # n_active=8
 
 
 def test_multi_output_regression_predicts_every_output():

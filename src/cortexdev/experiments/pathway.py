@@ -207,7 +207,7 @@ def _make(name: str, coder: SparseCoder, config: Config, **overrides):
     if name == "sgd_svm":
         return SGDClassifier(loss="hinge", shuffle=False, random_state=config.seed)
     if name == "ihdr":
-        return IHDRClassifier()
+        return IHDRClassifier(n_active=1)  # the dissertation's greedy retrieval
     params = {"grid": tuple(config.grid), "alpha": config.alpha, "coder": coder}
     params.update(overrides)
     return SensorimotorPathway(**{**LITERAL, **params})

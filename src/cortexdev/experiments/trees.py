@@ -136,10 +136,10 @@ def update_times(config: Config, progress: Callable[[int], None] | None = None) 
     rng = np.random.default_rng(config.seed)
     X, y = window_images(config.n_timing, rng, config.window_height, config.window_width, config.n_classes)
     classes = np.arange(config.n_classes)
-    LBIHDRClassifier(random_state=config.seed).fit(X[:300], y[:300])  # compile and warm caches, untimed
+    LBIHDRClassifier(n_active=1, random_state=config.seed).fit(X[:300], y[:300])  # compile and warm caches, untimed
     runs = []
     for _ in range(config.timing_repeats):
-        model = LBIHDRClassifier(random_state=config.seed)
+        model = LBIHDRClassifier(n_active=1, random_state=config.seed)
         seconds = np.empty(len(X))
         balance = np.zeros(len(X), dtype=bool)
         redistribute = np.zeros(len(X), dtype=bool)
@@ -185,7 +185,7 @@ def retrieval(config: Config, progress: Callable[[int], None] | None = None) -> 
     X, y = window_images(n_max, rng, config.window_height, config.window_width, config.n_classes)
     X_test, y_test = window_images(config.n_test, rng, config.window_height, config.window_width, config.n_classes)
     queries = X_test[: config.n_queries]
-    model = LBIHDRClassifier(random_state=config.seed)
+    model = LBIHDRClassifier(n_active=1, random_state=config.seed)
     rows, learned = [], 0
     for size in sorted(config.sizes):
         for start in range(learned, size, 1000):
@@ -260,8 +260,8 @@ def accuracy_table(config: Config) -> dict:
     for task, (kind, X, y, X_test, y_test) in tasks.items():
         if kind == "classification":
             methods = {
-                "IHDR": IHDRClassifier(random_state=config.seed),
-                "LBIHDR": LBIHDRClassifier(random_state=config.seed),
+                "IHDR": IHDRClassifier(n_active=1, random_state=config.seed),
+                "LBIHDR": LBIHDRClassifier(n_active=1, random_state=config.seed),
                 "IHDR (n_active=2)": IHDRClassifier(n_active=2, random_state=config.seed),
                 "LBIHDR (n_active=2)": LBIHDRClassifier(n_active=2, random_state=config.seed),
                 "1-NN": KNeighborsClassifier(n_neighbors=1),
@@ -269,8 +269,8 @@ def accuracy_table(config: Config) -> dict:
             }
         else:
             methods = {
-                "IHDR": IHDRRegressor(n_neighbors=3, random_state=config.seed),
-                "LBIHDR": LBIHDRRegressor(n_neighbors=3, random_state=config.seed),
+                "IHDR": IHDRRegressor(n_neighbors=3, n_active=1, random_state=config.seed),
+                "LBIHDR": LBIHDRRegressor(n_neighbors=3, n_active=1, random_state=config.seed),
                 "3-NN": KNeighborsRegressor(n_neighbors=3),
                 "SGDRegressor": MultiOutputRegressor(SGDRegressor(random_state=config.seed)),
             }

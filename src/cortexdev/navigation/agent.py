@@ -272,7 +272,7 @@ class NavigationAgent(BaseEstimator):
             seed = int(self._seeds(_N_WINDOWS * 2 + 1)[-1])
             self.heading_ = HEADING_TREES[self.heading_tree](
                 n_clusters=self.n_clusters, capacity=self.capacity, merge_threshold=self.heading_merge_threshold,
-                n_neighbors=self.heading_neighbors, random_state=seed)
+                n_neighbors=self.heading_neighbors, n_active=1, random_state=seed)
             self.imposed_ = 0
         for x, heading in zip(inputs, headings):
             x = x[None, :]
@@ -354,7 +354,7 @@ class NavigationAgent(BaseEstimator):
         seeds = self._seeds(_N_WINDOWS * 2 + 1)
         self.windows_ = [
             LBIHDRClassifier(n_clusters=self.n_clusters, capacity=self.capacity, merge_threshold=self.merge_threshold,
-                             random_state=int(seed))
+                             n_active=1, random_state=int(seed))
             for seed in seeds[:_N_WINDOWS]
         ]
         self.motivation_ = [

@@ -118,7 +118,7 @@ def visits_to_converge(actions, correct_action: int) -> int:
 
 def _states(images: np.ndarray, seed: int) -> LBIHDRClassifier:
     """The first-level tree over the images: one prototype each, ids in image order."""
-    tree = LBIHDRClassifier(random_state=seed)
+    tree = LBIHDRClassifier(n_active=1, random_state=seed)
     return tree.partial_fit(images, np.zeros(len(images), dtype=np.int64), classes=np.arange(1))
 
 

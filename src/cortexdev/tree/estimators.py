@@ -40,9 +40,13 @@ _PARAMETERS = """
         kept as a new prototype. 0 keeps every sample.
     n_neighbors : int, default 1
         Prototypes that ``predict`` uses, and ``kneighbors``' default.
-    n_active : int, default 1
-        Paths kept per level by the k-best retrieval (1: the single greedy
-        path, fastest; 2 often finds closer prototypes at twice the scan cost).
+    n_active : int, default 8
+        Paths kept per level by the k-best retrieval. 1 is the single greedy
+        path, the fastest (the dissertation's experiments here run it:
+        ``cortexdev trees``, the navigation agent, Table 4.3's IHDR). The
+        default 8 brings LBIHDR within 1 point of exact 1-NN on every
+        validation split of the real-data suite (greedy: 1-5 points below;
+        docs/design-notes.md), at about three times the retrieval time.
     euclidean_samples : float, default 5.0
         n_s of the size-dependent distance (:mod:`cortexdev.tree.statistics`).
     schedule : AmnesicSchedule or None
@@ -72,7 +76,7 @@ class _HDRBase(BaseEstimator):
     _balanced = False
     _classification = False
 
-    def __init__(self, n_clusters=6, capacity=200, merge_threshold=0.0, n_neighbors=1, n_active=1,
+    def __init__(self, n_clusters=6, capacity=200, merge_threshold=0.0, n_neighbors=1, n_active=8,
                  euclidean_samples=5.0, schedule=None, random_state=None):
         self.n_clusters = n_clusters
         self.capacity = capacity
