@@ -145,6 +145,19 @@ _PP_FEEDBACK_GAIN = typer.Option(
 )
 
 
+# Where a command's independent runs go (cortexdev.experiments.sweep, docs/sweeps.md).
+_WORKERS = typer.Option(
+    None, min=1, help="Run the independent parts on a local Dask cluster of this many single-threaded worker processes.",
+)
+_SCHEDULER = typer.Option(None, help="Run the independent parts on the Dask cluster at this scheduler address (tcp://host:8786).")
+
+
+def _check_sweep(workers: int | None, scheduler: str | None) -> None:
+    """``--workers`` and ``--scheduler`` exclude each other; checked before the work."""
+    if workers is not None and scheduler is not None:
+        _fail("--scheduler", f"give --workers or --scheduler, not both (got --workers {workers} and --scheduler {scheduler})")
+
+
 @app.command()
 def wwn(
     out: Path = typer.Option(Path("runs/wwn"), help="Output directory."),
@@ -191,11 +204,14 @@ def wwn_validate(
     seed: int = typer.Option(1, help="Random seed (stimuli and network)."),
     photographs: str = typer.Option(None, help="Comma-separated training photographs to leave out in turn (default: all seven)."),
     out: Path = typer.Option(None, help="Also write the scores to OUT/validation.json."),
+    workers: int = _WORKERS,
+    scheduler: str = _SCHEDULER,
 ) -> None:
     """Where-What model selection on the training photographs: leave one out at a time, never touch the test ones."""
     from cortexdev.experiments.wwn import Config, validate
     from cortexdev.experiments.wwn_report import validation_summary, write_validation
 
+    _check_sweep(workers, scheduler)
     _check_out(out)
     _check_objects(objects)
     config = Config(epochs=epochs, objects=objects, seed=seed,
@@ -209,7 +225,7 @@ def wwn_validate(
             _fail("--photographs", f"expected names among the training photographs {natural_image_names('train')}, "
                                    f"got {unknown or photographs!r}")
     with _progress_bar() as progress:
-        scores = validate(config, chosen, progress)
+        scores = validate(config, chosen, progress, workers=workers, scheduler=scheduler, echo=console.print)
     _show(validation_summary(config, scores))
     if out is not None:
         console.print(f"wrote {write_validation(config, scores, out)}")

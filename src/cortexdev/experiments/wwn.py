@@ -11,6 +11,7 @@ command-line summary are :mod:`cortexdev.experiments.wwn_report`'s.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -18,11 +19,12 @@ import numpy as np
 
 from cortexdev.data import fashion_objects, natural_image_names, natural_images, paper_objects, where_what_stimuli
 from cortexdev.experiments.summary import Progress, no_progress
+from cortexdev.experiments.sweep import run_tasks
 from cortexdev.experiments.wwn_report import report, write  # re-exported: callers of this module use them
 from cortexdev.wwn import WhereWhatNetwork
 
 __all__ = [
-    "Config", "Result", "run", "run_variants", "validate", "error_analysis", "load_objects", "report", "write",
+    "Config", "Result", "run", "run_variants", "validate", "validation_fold", "error_analysis", "load_objects", "report", "write",
     "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
@@ -222,7 +224,15 @@ def error_analysis(net: WhereWhatNetwork, test, names, sources=None, background_
     }
 
 
-def validate(config: Config = Config(), photographs: list[str] | None = None, progress: Progress | None = None) -> dict:
+def validate(
+    config: Config = Config(),
+    photographs: list[str] | None = None,
+    progress: Progress | None = None,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    echo: Callable[[str], None] = print,
+) -> dict:
     """Leave one training photograph out at a time: model selection that never sees the test photographs.
 
     For each training photograph in turn (``photographs``: their names, None
@@ -233,35 +243,49 @@ def validate(config: Config = Config(), photographs: list[str] | None = None, pr
     fold's test stimuli and then each epoch's training stimuli, as in
     :func:`run`; the network's seed is ``config.seed`` too.
 
+    Each fold is one task of :func:`cortexdev.experiments.sweep.run_tasks`
+    (:func:`validation_fold`): in-process one after another by default, on a
+    local cluster of ``workers`` processes or on the Dask scheduler at
+    ``scheduler``, with the same scores (docs/sweeps.md). A fold that raises
+    stops nothing: the others finish, then :class:`~cortexdev.experiments.sweep.SweepError`
+    names it.
+
     Returns ``{"folds": {photograph: scores}, "mean": scores}``, scores as
     in :meth:`WhereWhatNetwork.evaluate`; ``progress(done, total, description)``
     is called after each fold.
     """
-    progress = progress or no_progress
-    objects, masks, names = load_objects(config.objects, seed=config.seed)
-    use_masks = masks if config.masks else None
     all_names = natural_image_names("train")
-    photos = dict(zip(all_names, natural_images("train")))
     chosen = all_names if photographs is None else list(photographs)
     unknown = sorted(set(chosen) - set(all_names))
     if unknown or not chosen:
         raise ValueError(f"photographs must name training photographs ({', '.join(all_names)}), got {chosen!r}")
-    folds = {}
-    progress(0, len(chosen), "leave-one-photograph-out folds")
-    for name in chosen:
-        rng = np.random.default_rng(config.seed)
-        others = [photo for other, photo in photos.items() if other != name]
-        held_out = where_what_stimuli(objects, [photos[name]], masks=use_masks, rng=rng)
-        net = WhereWhatNetwork(n_types=len(names), random_state=config.seed, **config.network)
-        for _ in range(config.epochs):
-            net.partial_fit(*where_what_stimuli(objects, others, masks=use_masks, rng=rng))
-        folds[name] = net.evaluate(*held_out)
-        progress(len(folds), len(chosen), f"leave-one-photograph-out folds: {name} done")
+    tasks = [{"config": config, "photograph": name} for name in chosen]
+    results = run_tasks(validation_fold, tasks, workers=workers, scheduler=scheduler, progress=progress,
+                        description="leave-one-photograph-out folds", label=lambda task: task["photograph"], echo=echo)
+    folds = dict(zip(chosen, results))
     mean = {
         mode: {key: float(np.mean([f[mode][key] for f in folds.values()])) for key in scores}
         for mode, scores in next(iter(folds.values())).items()
     }
     return {"folds": folds, "mean": mean}
+
+
+def validation_fold(config: Config, photograph: str) -> dict:
+    """One fold of :func:`validate`: train without the training photograph ``photograph``, test on it.
+
+    A pure function of its arguments (it loads objects and photographs
+    itself), so that the fold scores the same in-process and on any worker.
+    """
+    objects, masks, names = load_objects(config.objects, seed=config.seed)
+    use_masks = masks if config.masks else None
+    photos = dict(zip(natural_image_names("train"), natural_images("train")))
+    rng = np.random.default_rng(config.seed)
+    others = [photo for other, photo in photos.items() if other != photograph]
+    held_out = where_what_stimuli(objects, [photos[photograph]], masks=use_masks, rng=rng)
+    net = WhereWhatNetwork(n_types=len(names), random_state=config.seed, **config.network)
+    for _ in range(config.epochs):
+        net.partial_fit(*where_what_stimuli(objects, others, masks=use_masks, rng=rng))
+    return net.evaluate(*held_out)
 
 
 def run_variants(config: Config, epochs: int, progress: Progress | None = None) -> dict[str, dict]:
