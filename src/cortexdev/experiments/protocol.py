@@ -6,7 +6,8 @@
 - :func:`evaluate`: train on all folds but one, test on it, for each fold;
 - :func:`stored_vectors`: what a model stores, in vectors (Table 4.3's storage column);
 - :func:`seconds_per_sample`: a predictor timed one sample at a time (Table 2.1's and
-  Table 4.3's test times).
+  Table 4.3's test times);
+- :func:`prequential`: test-then-train over a stream in chunks (the real-data suite).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from collections.abc import Callable
 import numpy as np
 from sklearn.metrics import balanced_accuracy_score
 
-__all__ = ["sequential_folds", "shuffled_folds", "evaluate", "stored_vectors", "seconds_per_sample"]
+__all__ = ["sequential_folds", "shuffled_folds", "evaluate", "stored_vectors", "seconds_per_sample", "prequential"]
 
 
 def sequential_folds(sequence: np.ndarray, n_folds: int) -> list[np.ndarray]:
@@ -121,3 +122,31 @@ def seconds_per_sample(predict: Callable, *arrays: np.ndarray, n: int | None = N
     for i in range(n):
         predict(*(a[i : i + 1] for a in arrays))
     return (time.perf_counter() - start) / n
+
+
+def prequential(learner, X, y, classes, chunk: int, step=None) -> dict:
+    """Test-then-train over ``(X, y)`` in chunks; ``step(done_chunks)`` after each chunk.
+
+    Returns ``samples_seen`` (the stream position after each scored chunk),
+    ``chunk_accuracy`` and ``running_accuracy`` (correct over tested, from the
+    second chunk on), ``final`` (the last running accuracy, None for a
+    one-chunk stream) and ``learn_seconds``, the time in ``partial_fit``.
+    """
+    starts = range(0, len(y), chunk)
+    correct, tested, seen, learn_seconds = [], [], [], 0.0
+    for i, start in enumerate(starts):
+        part = slice(start, min(len(y), start + chunk))
+        if i:
+            correct.append(int(np.sum(learner.predict(X[part]) == y[part])))
+            tested.append(part.stop - part.start)
+            seen.append(part.stop)
+        began = time.perf_counter()
+        learner.partial_fit(X[part], y[part], classes)
+        learn_seconds += time.perf_counter() - began
+        if step:
+            step(i + 1)
+    correct, tested = np.array(correct), np.array(tested)
+    running = np.cumsum(correct) / np.maximum(np.cumsum(tested), 1)
+    return {"samples_seen": seen, "chunk_accuracy": (correct / np.maximum(tested, 1)).tolist(),
+            "running_accuracy": running.tolist(), "final": float(running[-1]) if len(running) else None,
+            "learn_seconds": learn_seconds}

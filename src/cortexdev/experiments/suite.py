@@ -46,6 +46,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from sklearn.metrics import balanced_accuracy_score
 
+from cortexdev.experiments.protocol import prequential
 from cortexdev.experiments.streams import DATASETS, LEARNERS, N_CLASSES, Stream, load_stream, make_learner, missing
 from cortexdev.experiments.summary import Progress, no_progress
 
@@ -154,34 +155,6 @@ def _warm_up(learner, X, y, classes) -> None:
     spare = copy.deepcopy(learner)
     spare.partial_fit(X[:20], y[:20], classes)
     spare.predict(X[:2])
-
-
-def prequential(learner, X, y, classes, chunk: int, step=None) -> dict:
-    """Test-then-train over ``(X, y)`` in chunks; ``step(done_chunks)`` after each chunk.
-
-    Returns ``samples_seen`` (the stream position after each scored chunk),
-    ``chunk_accuracy`` and ``running_accuracy`` (correct over tested, from the
-    second chunk on), ``final`` (the last running accuracy, None for a
-    one-chunk stream) and ``learn_seconds``, the time in ``partial_fit``.
-    """
-    starts = range(0, len(y), chunk)
-    correct, tested, seen, learn_seconds = [], [], [], 0.0
-    for i, start in enumerate(starts):
-        part = slice(start, min(len(y), start + chunk))
-        if i:
-            correct.append(int(np.sum(learner.predict(X[part]) == y[part])))
-            tested.append(part.stop - part.start)
-            seen.append(part.stop)
-        began = time.perf_counter()
-        learner.partial_fit(X[part], y[part], classes)
-        learn_seconds += time.perf_counter() - began
-        if step:
-            step(i + 1)
-    correct, tested = np.array(correct), np.array(tested)
-    running = np.cumsum(correct) / np.maximum(np.cumsum(tested), 1)
-    return {"samples_seen": seen, "chunk_accuracy": (correct / np.maximum(tested, 1)).tolist(),
-            "running_accuracy": running.tolist(), "final": float(running[-1]) if len(running) else None,
-            "learn_seconds": learn_seconds}
 
 
 def evaluate(learner, stream: Stream, chunk: int, max_train: int | None = None, step=None) -> dict:
