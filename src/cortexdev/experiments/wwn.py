@@ -24,8 +24,8 @@ from cortexdev.experiments.wwn_report import report, write  # re-exported: calle
 from cortexdev.wwn import WhereWhatNetwork
 
 __all__ = [
-    "Config", "Result", "run", "run_variants", "validate", "validation_fold", "error_analysis", "load_objects", "report", "write",
-    "DISSERTATION", "LITERAL_VARIANTS",
+    "Config", "Result", "run", "run_variants", "validate", "validation_fold", "error_analysis", "load_objects",
+    "report", "write", "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
 # The choices a literal reading of §5.3-5.7 leaves open, and the five additions
