@@ -37,6 +37,9 @@ CASES = [
     (["trees", "--out", "{tmp}/a_file"], "--out"),
     (["suite", "--out", "{tmp}/a_file"], "--out"),
     (["suite", "--datasets", "cifar"], "--datasets"),
+    (["wwn", "--epochs", "0"], "--epochs"),  # click's own range check
+    (["navigation", "table", "--tracks", "-1"], "--tracks"),
+    (["demo", "--no-such-option"], "--no-such-option"),
     (["navigation", "collect", "--out", "{tmp}/a_file"], "--out"),
     (["navigation", "table", "--recordings", "{tmp}/missing"], "--recordings"),
     (["navigation", "table", "--recordings", "{tmp}/texts"], "--recordings"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -12,17 +13,48 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import typer  # noqa: E402
+from typer.core import TyperGroup  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn  # noqa: E402
 from rich.table import Table  # noqa: E402
+
+console = Console()
+errors = Console(stderr=True)
+
+
+class _OneLineErrors(TyperGroup):
+    """Usage errors that click finds (a value out of range, an unknown option) as one line, like :func:`_fail`'s."""
+
+    def main(self, *args, standalone_mode: bool = True, **kwargs):
+        if not standalone_mode:
+            return super().main(*args, standalone_mode=False, **kwargs)
+        try:
+            code = super().main(*args, standalone_mode=False, **kwargs)
+        except typer.Abort:
+            errors.print("Aborted.")
+            sys.exit(1)
+        except Exception as error:
+            # click's (or Typer's vendored click's) usage errors: a message and an exit status
+            if not (hasattr(error, "format_message") and hasattr(error, "exit_code")):
+                raise
+            if type(error).__name__ == "NoArgsIsHelpError" or not hasattr(error, "ctx"):
+                error.show()
+                sys.exit(error.exit_code)
+            param = getattr(error, "param", None)
+            name = getattr(error, "option_name", None) or (param.opts[0] if param is not None and param.opts else None)
+            message = " ".join(error.format_message().split())
+            errors.print(f"Error: {name}: {message}" if name else f"Error: {message}", markup=False, highlight=False,
+                         soft_wrap=True)
+            sys.exit(error.exit_code)
+        sys.exit(code if isinstance(code, int) else 0)
+
 
 app = typer.Typer(
     help="cortexdev: cortex-inspired developmental learning (in-place neurons, CCIPCA, IHDR, Where-What Networks).",
     no_args_is_help=True,
     add_completion=False,
+    cls=_OneLineErrors,
 )
-console = Console()
-errors = Console(stderr=True)
 
 
 def _fail(option: str, message: str):
