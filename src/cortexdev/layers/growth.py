@@ -91,14 +91,14 @@ def _merge_youngest(layer2, W3, owner, count, scratch):
 
 
 @njit(cache=True)
-def tied_growth(layer2, motor, S, labels, n_used, k, offsets, Y):
+def tied_growth(layer2, motor, S, labels, n_used, k, offsets):
     """Training with recruitment by error and fair share (module docstring), tied weights; returns the neurons in use.
 
     ``labels`` are motor indices; layer 2's top-down weights are read from
     the motor's bottom-up weights (Alg. 1's tie), so the caller copies
     ``motor.bottom_up.T`` into layer 2 afterwards. Neurons in use are always
     the first ``n_used``. An all-zero sample is skipped (nothing to learn).
-    Y (S, n) must be zero on entry; it receives layer 2's training responses.
+    Layer 2's training responses live one sample at a time (no (S, n) array).
     """
     n, n_motor = layer2.bottom_up.shape[0], motor.bottom_up.shape[0]
     W2, W3 = layer2.bottom_up, motor.bottom_up
@@ -115,7 +115,7 @@ def tied_growth(layer2, motor, S, labels, n_used, k, offsets, Y):
     firing = np.zeros(n, dtype=np.bool_)
     motor_firing = np.zeros(n_motor, dtype=np.bool_)
     z = np.zeros(n_motor)
-    bottom, pre, scratch = np.zeros(n), np.zeros(n), np.empty(n)
+    bottom, pre, scratch, y = np.zeros(n), np.zeros(n), np.empty(n), np.zeros(n)
     empty = np.zeros(0)
     for t in range(S.shape[0]):
         x = S[t]
@@ -124,6 +124,7 @@ def tied_growth(layer2, motor, S, labels, n_used, k, offsets, Y):
             continue
         c = labels[t]
         bottom[:] = 0.0
+        y[:] = 0.0
         if n_used > 0:
             bottom[:n_used] = W2[:n_used] @ x
             for i in range(n_used):
@@ -147,7 +148,7 @@ def tied_growth(layer2, motor, S, labels, n_used, k, offsets, Y):
             layer2.ages[j] = 2
             owner[j] = c
             count[c] += 1
-            Y[t, j] = 1.0
+            y[j] = 1.0
         else:
             for i in range(n_used):
                 column = 0.0
@@ -159,13 +160,13 @@ def tied_growth(layer2, motor, S, labels, n_used, k, offsets, Y):
             compete_row(pre, k, offsets, layer2.grid, used, firing)
             for i in range(n):
                 if firing[i]:
-                    Y[t, i] = pre[i]
-            hebbian_update(layer2, x.reshape(1, -1), rows, empty, False, Y[t], firing)
+                    y[i] = pre[i]
+            hebbian_update(layer2, x.reshape(1, -1), rows, empty, False, y, firing)
         z[:] = 0.0
         z[c] = 1.0
         motor_firing[:] = False
         motor_firing[c] = True
-        hebbian_update(motor, Y[t].reshape(1, -1), motor_rows, empty, False, z, motor_firing)
+        hebbian_update(motor, y.reshape(1, -1), motor_rows, empty, False, z, motor_firing)
     return n_used
 
 

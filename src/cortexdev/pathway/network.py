@@ -327,7 +327,6 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             self.n_initialised_ = int(growth.tied_growth(
                 L2.area(), L3.area(), np.ascontiguousarray(S), np.searchsorted(self.classes_, y).astype(np.int64),
                 int(self.n_initialised_), int(self.k), neighbourhood_offsets(self.neighbourhood),
-                np.zeros((len(S), L2.n_neurons)),
             ))
             L2.top_down_ = np.ascontiguousarray(L3.bottom_up_.T)
             self.n_samples_seen_ += n_samples
