@@ -37,6 +37,7 @@ CASES = [
     (["trees", "--out", "{tmp}/a_file"], "--out"),
     (["suite", "--out", "{tmp}/a_file"], "--out"),
     (["suite", "--datasets", "cifar"], "--datasets"),
+    (["suite", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
     (["wwn", "--epochs", "0"], "--epochs"),  # click's own range check
     (["navigation", "table", "--tracks", "-1"], "--tracks"),
     (["demo", "--no-such-option"], "--no-such-option"),

@@ -60,6 +60,28 @@ def test_wwn_folds_are_identical_serially_and_on_a_cluster(two_objects, cluster)
     assert parallel == serial  # every score, exactly
 
 
+def _without_timings(value):
+    """Metrics with every timing removed (they are the only entries that may differ run to run)."""
+    timing = ("seconds", "_ms", "ms_per")
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if not any(t in k for t in timing)}
+    if isinstance(value, list):
+        return [_without_timings(v) for v in value]
+    return value
+
+
+def test_suite_data_sets_are_identical_serially_and_on_a_cluster(cluster):
+    from cortexdev.experiments import suite
+
+    config = suite.Config(datasets=("mnist",), learners=("pathway", "1-nn", "sgd"), n_train=300, n_test=100,
+                          incremental_datasets=(), pathway_params={"grid": (4, 5)})
+    serial = suite.run(config).metrics
+    parallel = suite.run(config, scheduler=cluster.scheduler_address).metrics
+    # Goals are derived from the data-set entries, the speed goals from their timings: compare the entries.
+    assert _without_timings(parallel["datasets"]) == _without_timings(serial["datasets"])
+    assert serial["datasets"]["mnist"]["learners"]["pathway"]["status"] == "ok"
+
+
 def test_progress_ticks_once_per_task_and_results_keep_task_order():
     calls = []
     results = run_tasks(tiny_layer, [{"seed": s} for s in (3, 1, 2)], progress=lambda *call: calls.append(call),

@@ -6,6 +6,7 @@ import os
 import sys
 from contextlib import contextmanager
 from pathlib import Path
+from types import SimpleNamespace
 
 # One BLAS thread: the learners loop over samples and call small BLAS
 # kernels, where extra threads only add contention (measured in benchmarks/).
@@ -369,14 +370,20 @@ def suite(
         None, min=1, help="Samples the 1-NN reservoir holds (default: as many as the pathway's prototypes)."),
     river_max_train: int = typer.Option(None, min=1, help="Training samples the river tree learns (default: all)."),
     seed: int = typer.Option(0, help="Random seed."),
+    workers: int = _WORKERS,
+    scheduler: str = _SCHEDULER,
 ) -> None:
-    """Online benchmark suite: the pathway and its peers on real image streams, prequential, one pass (issue 16)."""
+    """Online benchmark suite: the pathway and its peers on real image streams, prequential, one pass (issue 16).
+
+    With --workers or --scheduler, each data set is one Dask task (docs/sweeps.md).
+    """
     from cortexdev.experiments import suite as experiment
     from cortexdev.experiments import suite_report as report
 
     def names(text: str | None) -> tuple | None:
         return None if text is None else tuple(name.strip() for name in text.split(",") if name.strip())
 
+    _check_sweep(workers, scheduler)
     _check_out(out)
     chosen = {"datasets": names(datasets), "learners": names(learners),
               "incremental_datasets": names(incremental_datasets) if class_incremental else ()}
@@ -386,7 +393,9 @@ def suite(
     if found:
         field, message = found[0]
         _fail(f"--{field.replace('_', '-')}", message)
-    _run(experiment, report, config, out)
+    sweep = SimpleNamespace(run=lambda config, progress: experiment.run(
+        config, progress, workers=workers, scheduler=scheduler, echo=console.print))
+    _run(sweep, report, config, out)
 
 
 navigation_app = typer.Typer(help="Vision-based navigation on Gymnasium CarRacing (chapter 2).", no_args_is_help=True)

@@ -52,7 +52,7 @@ from cortexdev.experiments.summary import Progress, no_progress
 
 __all__ = [
     "Config", "Result", "DATASETS", "LEARNERS", "INCREMENTAL_LEARNERS", "ANCHORS", "problems", "check", "prequential",
-    "class_tasks", "class_incremental", "evaluate", "goals", "run",
+    "class_tasks", "class_incremental", "evaluate", "goals", "dataset_run", "run",
 ]
 
 INCREMENTAL_LEARNERS = ("pathway", "sgd", "mlp", "1-nn")
@@ -278,39 +278,63 @@ def _failed(error: Exception) -> dict:
     return {"status": "failed", "error": f"{type(error).__name__}: {' '.join(str(error).split())}"}
 
 
-def run(config: Config = Config(), progress: Progress | None = None) -> Result:
+def dataset_run(config: Config, dataset: str, progress: Progress | None = None) -> dict:
+    """Every learner of ``config`` on one data set, then its class-incremental study where asked: its entry.
+
+    A pure function of ``config`` and ``dataset`` (but for the timings), so
+    the data sets can run as tasks of :func:`cortexdev.experiments.sweep.run_tasks`.
+    """
+    progress = progress or no_progress
+    learners = [name for name in LEARNERS if name in config.learners]
+    progress(0, None, f"{dataset}: loading")
+    stream = load_stream(dataset, config.n_train, config.n_test, config.seed)
+    entry = {"data": stream.describe(), "learners": {}}
+    capacity = config.reservoir_capacity
+    for name in learners:
+        limit = config.river_max_train if name == "hoeffding" else None
+        n_chunks = -(-min(len(stream.y_train), limit or len(stream.y_train)) // config.chunk)
+        description = f"{dataset}: {name}"
+        progress(0, n_chunks, description)
+        began = time.perf_counter()
+        try:
+            learner = make_learner(name, config.seed, config.pathway_params, capacity, config.mlp_hidden)
+            row = evaluate(learner, stream, config.chunk, limit, lambda done: progress(done, n_chunks, description))
+        except (ValueError, TypeError) as error:
+            row = _failed(error)
+        row["seconds"] = time.perf_counter() - began
+        entry["learners"][name] = row
+        if name == "pathway" and capacity is None and row["status"] == "ok":
+            capacity = row["prototypes"]
+    if dataset in config.incremental_datasets:
+        entry["class_incremental"] = _incremental(config, stream, entry["learners"], progress)
+    return entry
+
+
+def run(config: Config = Config(), progress: Progress | None = None, *, workers: int | None = None,
+        scheduler: str | None = None, echo=print) -> Result:
     """Every learner on every data set of ``config``, then the class-incremental study where asked.
 
     ``progress(done, total, description)`` counts chunks, one stage per data
-    set and learner (see :mod:`cortexdev.experiments.summary`).
+    set and learner (see :mod:`cortexdev.experiments.summary`). With
+    ``workers`` (a local Dask cluster) or ``scheduler`` (an existing one),
+    each data set is one task of :func:`cortexdev.experiments.sweep.run_tasks`
+    (:func:`dataset_run`), and progress counts data sets; the results are
+    the same but for the timings (docs/sweeps.md).
     """
     check(config)
     progress = progress or no_progress
     started = time.perf_counter()
-    learners = [name for name in LEARNERS if name in config.learners]
     m: dict = {"datasets": {}}
-    for dataset in config.datasets:
-        progress(0, None, f"{dataset}: loading")
-        stream = load_stream(dataset, config.n_train, config.n_test, config.seed)
-        entry = m["datasets"][dataset] = {"data": stream.describe(), "learners": {}}
-        capacity = config.reservoir_capacity
-        for name in learners:
-            limit = config.river_max_train if name == "hoeffding" else None
-            n_chunks = -(-min(len(stream.y_train), limit or len(stream.y_train)) // config.chunk)
-            description = f"{dataset}: {name}"
-            progress(0, n_chunks, description)
-            began = time.perf_counter()
-            try:
-                learner = make_learner(name, config.seed, config.pathway_params, capacity, config.mlp_hidden)
-                row = evaluate(learner, stream, config.chunk, limit, lambda done: progress(done, n_chunks, description))
-            except (ValueError, TypeError) as error:
-                row = _failed(error)
-            row["seconds"] = time.perf_counter() - began
-            entry["learners"][name] = row
-            if name == "pathway" and capacity is None and row["status"] == "ok":
-                capacity = row["prototypes"]
-        if dataset in config.incremental_datasets:
-            entry["class_incremental"] = _incremental(config, stream, entry["learners"], progress)
+    if workers is None and scheduler is None:
+        for dataset in config.datasets:
+            m["datasets"][dataset] = dataset_run(config, dataset, progress)
+    else:
+        from cortexdev.experiments.sweep import run_tasks
+
+        tasks = [{"config": config, "dataset": dataset} for dataset in config.datasets]
+        entries = run_tasks(dataset_run, tasks, workers=workers, scheduler=scheduler, progress=progress,
+                            description="data sets", label=lambda task: task["dataset"], echo=echo)
+        m["datasets"] = dict(zip(config.datasets, entries))
     m["goals"] = goals(m)
     m["anchors"] = ANCHORS
     m["seconds"] = time.perf_counter() - started
