@@ -34,6 +34,7 @@ CASES = [
     (["demo", "--out", "{tmp}/a_file"], "--out"),
     (["filters", "--out", "{tmp}/a_file"], "--out"),
     (["pathway", "--out", "{tmp}/a_file"], "--out"),
+    (["pathway", "--scene-seeds", "1", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
     (["trees", "--out", "{tmp}/a_file"], "--out"),
     (["suite", "--out", "{tmp}/a_file"], "--out"),
     (["suite", "--datasets", "cifar"], "--datasets"),

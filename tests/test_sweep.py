@@ -82,6 +82,20 @@ def test_suite_data_sets_are_identical_serially_and_on_a_cluster(cluster):
     assert serial["datasets"]["mnist"]["learners"]["pathway"]["status"] == "ok"
 
 
+def test_pathway_scene_seeds_are_identical_serially_and_on_a_cluster(cluster):
+    from dataclasses import replace
+
+    from cortexdev.experiments import pathway
+
+    base = pathway.Config()
+    config = pathway.Config(scene=replace(base.scene, n_environments=4, sequences_per_environment=3), compare_class_sets=(),
+                            scene_seeds=(1, 2), n_filter_samples=20_000, n_filter_neurons=80, n_filters=64, grid=(5, 5),
+                            n_folds=3, continual_sequences_per_environment=2)
+    serial = pathway.run(config).metrics["scene_seeds"]
+    parallel = pathway.run(config, scheduler=cluster.scheduler_address).metrics["scene_seeds"]
+    assert _without_timings(parallel) == _without_timings(serial) and len(serial["class_sets"]["narrow"]["per_seed"]) == 3
+
+
 def test_progress_ticks_once_per_task_and_results_keep_task_order():
     calls = []
     results = run_tasks(tiny_layer, [{"seed": s} for s in (3, 1, 2)], progress=lambda *call: calls.append(call),

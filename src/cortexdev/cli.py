@@ -298,8 +298,13 @@ def pathway(
         "", help="Comma-separated further scene seeds (e.g. 1,2,3): Table 4.3 again on new windows of every class set, mean ± std over seeds; empty for none."
     ),
     seed: int = typer.Option(0, help="Random seed."),
+    workers: int = _WORKERS,
+    scheduler: str = _SCHEDULER,
 ) -> None:
-    """The in-place sensorimotor pathway (chapter 4): Table 4.3, Figs. 4.7, 4.10, 4.11, ablations, continual learning."""
+    """The in-place sensorimotor pathway (chapter 4): Table 4.3, Figs. 4.7, 4.10, 4.11, ablations, continual learning.
+
+    With --workers or --scheduler, the Table 4.3 runs of --scene-seeds are Dask tasks (docs/sweeps.md).
+    """
     from dataclasses import replace
 
     from cortexdev.experiments import pathway as experiment
@@ -328,7 +333,10 @@ def pathway(
         continual_sequences_per_environment=continual_sequences,
         seed=seed,
     )
-    _run(experiment, report, config, out)
+    _check_sweep(workers, scheduler)
+    sweep = SimpleNamespace(run=lambda config, progress: experiment.run(
+        config, progress, workers=workers, scheduler=scheduler, echo=console.print))
+    _run(sweep, report, config, out)
 
 
 @app.command()

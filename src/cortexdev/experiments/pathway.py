@@ -36,6 +36,7 @@ figures, report.md and the command-line summary are
 
 from __future__ import annotations
 
+import functools
 import itertools
 import time
 from collections.abc import Callable
@@ -351,10 +352,41 @@ def _n_steps(config: Config) -> int:
     return 6 + len(METHODS) * tables + 3 + 2
 
 
-def run(config: Config = Config(), progress: Progress | None = None) -> Result:
+@functools.lru_cache(maxsize=2)
+def _coder(n_neurons: int, n_samples: int, n_keep: int, sparse_k: int, seed: int) -> SparseCoder:
+    """Layer 1 of the chapter-4 runs: V1 filters developed on the training photographs, top-k sparse coding.
+
+    Kept for the process, so a sweep worker develops its filters once, as the client did.
+    """
+    bank, _ = develop_filters(natural_images("train"), n_neurons=n_neurons, n_samples=n_samples, n_keep=n_keep,
+                              random_state=seed)
+    k = min(sparse_k, len(bank.weights_)) if len(bank.weights_) >= n_keep else max(1, round(sparse_k * len(bank.weights_) / n_keep))
+    return SparseCoder(bank, k=k)
+
+
+def _seed_windows(config: Config, class_set: str, seed: int) -> WindowSet:
+    """New simulated windows of ``class_set`` ("scene": the config's own classes) with scene seed ``seed``."""
+    seeded = replace(config.scene, seed=seed)
+    return simulate(seeded if class_set == "scene" else class_set_scene(class_set, seeded))
+
+
+def scene_seed_table(config: Config, class_set: str, seed: int) -> dict:
+    """Table 4.3 on new windows of one class set and scene seed, summarised: one task of a ``--scene-seeds`` sweep.
+
+    A pure function of its arguments: the worker develops the config's filters itself (:func:`_coder`).
+    """
+    coder = _coder(config.n_filter_neurons, config.n_filter_samples, config.n_filters, config.sparse_k, config.seed)
+    return _seed_summary(table_4_3(coder, config, _seed_windows(config, class_set, seed), lambda description: None))
+
+
+def run(config: Config = Config(), progress: Progress | None = None, *, workers: int | None = None,
+        scheduler: str | None = None, echo=print) -> Result:
     """Every chapter-4 evaluation on one simulated data set, and Table 4.3 on the comparison class sets.
 
     ``progress(done, total, description)`` is called after each step (see :mod:`cortexdev.experiments.summary`).
+    With ``workers`` (a local Dask cluster) or ``scheduler`` (an existing one), the Table 4.3 runs of
+    ``config.scene_seeds`` are tasks of :func:`cortexdev.experiments.sweep.run_tasks`
+    (:func:`scene_seed_table`), with the same results (docs/sweeps.md).
     """
     progress, total, done = progress or no_progress, _n_steps(config), itertools.count(1)
 
@@ -367,15 +399,8 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
             raise ValueError(f"unknown class set {name!r}; choose one of {sorted(CLASS_SETS)}")
     rng = np.random.default_rng(config.seed)
     start = time.perf_counter()
-    bank, _ = develop_filters(
-        natural_images("train"),
-        n_neurons=config.n_filter_neurons,
-        n_samples=config.n_filter_samples,
-        n_keep=config.n_filters,
-        random_state=config.seed,
-    )
-    k = min(config.sparse_k, len(bank.weights_)) if len(bank.weights_) >= config.n_filters else max(1, round(config.sparse_k * len(bank.weights_) / config.n_filters))
-    coder = SparseCoder(bank, k=k)
+    coder = _coder(config.n_filter_neurons, config.n_filter_samples, config.n_filters, config.sparse_k, config.seed)
+    k, bank = coder.k, coder.filter_bank
     step("V1 filters")
     scene = _scene(config, config.class_set)
     data = simulate(scene)
@@ -438,13 +463,19 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
 
     if config.scene_seeds:
         seeds = [int(config.scene.seed), *(int(s) for s in config.scene_seeds if int(s) != config.scene.seed)]
+        tasks = [{"config": config, "class_set": name, "seed": seed} for name in m["class_sets"] for seed in seeds[1:]]
+        if workers is None and scheduler is None:
+            tables = [_seed_summary(table_4_3(coder, config, _seed_windows(config, task["class_set"], task["seed"]), step,
+                                              f" ({task['class_set']}, scene seed {task['seed']})")) for task in tasks]
+        else:
+            from cortexdev.experiments.sweep import run_tasks
+
+            tables = run_tasks(scene_seed_table, tasks, workers=workers, scheduler=scheduler, progress=progress,
+                               description="scene seeds", label=lambda task: f"{task['class_set']}, seed {task['seed']}",
+                               echo=echo)
         per_set = {}
         for name, entry in m["class_sets"].items():
-            runs = [_seed_summary(entry)]
-            for seed in seeds[1:]:
-                seeded = replace(config.scene, seed=seed)
-                other = simulate(seeded if name == "scene" else class_set_scene(name, seeded))
-                runs.append(_seed_summary(table_4_3(coder, config, other, step, f" ({name}, scene seed {seed})")))
+            runs = [_seed_summary(entry), *(table for task, table in zip(tasks, tables) if task["class_set"] == name)]
             per_set[name] = {"per_seed": runs, **_over_seeds(runs)}
         m["scene_seeds"] = {"seeds": seeds, "class_sets": per_set}
 
