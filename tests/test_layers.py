@@ -222,3 +222,20 @@ def test_winner_learns_a_repeated_pattern():
         np.linalg.norm(layer.bottom_up_[best], axis=1) * np.linalg.norm(patterns, axis=1)
     )
     assert np.all(cos > 0.99)
+
+
+def test_a_size_parameter_changed_after_the_weights_exist_is_refused_before_the_kernels_run():
+    """set_params(grid=...) after initialisation: the kernels index by grid and arrays, so the layer refuses."""
+    layer = InPlaceLayer(grid=(4, 4, 1), n_inputs=3, neighbourhood=(3, 3), random_state=0)
+    X = np.random.default_rng(0).random((5, 3))
+    layer.update(X)
+    before = layer.bottom_up_.copy(), layer.ages_.copy()
+    for change in ({"grid": (8, 8, 1)}, {"n_inputs": 4}, {"n_top": 2, "alpha": 0.3}):
+        layer.set_params(**change)
+        with pytest.raises(ValueError, match="size parameter changed"):
+            layer.update(X if "n_inputs" not in change else np.ones((1, 4)))
+        np.testing.assert_array_equal(layer.bottom_up_, before[0])
+        np.testing.assert_array_equal(layer.ages_, before[1])
+        layer.set_params(grid=(4, 4, 1), n_inputs=3, n_top=0, alpha=0.0)
+    layer.set_params(grid=(8, 8, 1)).initialize()  # starting again is allowed
+    assert layer.update(X).shape == (5, 64)

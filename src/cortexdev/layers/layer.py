@@ -239,8 +239,24 @@ class InPlaceLayer(BaseEstimator):
         return self
 
     def _ensure_initialized(self) -> None:
+        """Initialise on first use; after that, the arrays must still fit the parameters.
+
+        ``set_params`` can change ``grid``, ``n_inputs`` or ``n_top`` after the
+        weights exist; the compiled kernels index by both, so such a layer is
+        refused here (ValueError) instead of being read out of bounds.
+        """
         if not hasattr(self, "ages_"):
             self.initialize()
+            return
+        n, top = self.n_neurons, self.n_top
+        shapes = (np.shape(self.bottom_up_), np.shape(self.ages_), None if self.top_down_ is None else np.shape(self.top_down_))
+        wanted = ((n, self.n_inputs), (n,), None if top == 0 else (n, top))
+        if shapes != wanted:
+            raise ValueError(
+                f"the layer's arrays (bottom_up_, ages_, top_down_) are {shapes}, but grid={self.grid_shape}, "
+                f"n_inputs={self.n_inputs} and n_top={top} ask for {wanted}: a size parameter changed after the "
+                "weights were made; call initialize() (or the network's fit) to start again"
+            )
 
     # ------------------------------------------------------------ validation
     def _check_bottom_up(self, X) -> np.ndarray:
