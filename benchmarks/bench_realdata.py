@@ -1,14 +1,16 @@
 """The default pathway's speed per sample on 28×28 images, on one core, beside its peers on the same stream.
 
-Workload: the first ``--n-train`` images of a seeded shuffle of
-Fashion-MNIST's training set (the Debian package; the bundled MNIST subset
-with ``--data mnist``), one pass in chunks of 100 through ``partial_fit``,
-then ``predict`` on ``--n-test`` test images in one batch. The pathway is
+Workload: the suite's stream (:func:`cortexdev.experiments.streams.load_stream`,
+seed 0): ``--n-train`` images of Fashion-MNIST's training set, a stratified
+sample in shuffled order (the Debian package; the bundled MNIST subset with
+``--data mnist``), one pass in chunks of 100 through ``partial_fit``, then
+``predict`` on ``--n-test`` stratified test images in one batch. The pathway is
 ``SensorimotorPathway()`` as it comes (2 000 layer-2 neurons, recruitment by
 error and fair share, population read-out of 5), the issue's target is
 train <= 2 ms and test <= 1 ms per sample. Peers: 1-NN storing every sample
-(scikit-learn, brute force), ``SGDClassifier(loss="hinge")`` and an
-``MLPClassifier`` (one hidden layer of 256) through ``partial_fit``.
+(the suite's, BLAS distances), ``SGDClassifier(loss="hinge")`` and an
+``MLPClassifier`` (one hidden layer of 256) through ``partial_fit``: the
+suite's learners, built by its ``make_learner``.
 
 Each time is the best of ``--repeats`` runs (the machine is shared).
 
@@ -29,59 +31,19 @@ import warnings
 
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
-from sklearn.linear_model import SGDClassifier
-from sklearn.neighbors import KNeighborsClassifier
-from sklearn.neural_network import MLPClassifier
 from threadpoolctl import threadpool_limits
 
-from cortexdev.data import fashion_mnist, mnist_subset
-from cortexdev.pathway import SensorimotorPathway
+from cortexdev.experiments.streams import load_stream, make_learner
 
 TARGET_TRAIN_MS, TARGET_TEST_MS = 2.0, 1.0
 
 
-class NearestNeighbour:
-    """1-NN storing every sample, refitted once at the end of the pass (its learning is only storing)."""
-
-    def __init__(self):
-        self.parts, self.labels = [], []
-
-    def partial_fit(self, X, y, classes=None):
-        self.parts.append(X)
-        self.labels.append(y)
-        self.model = None
-        return self
-
-    def predict(self, X):
-        if self.model is None:
-            self.model = KNeighborsClassifier(1, algorithm="brute").fit(np.vstack(self.parts), np.concatenate(self.labels))
-        return self.model.predict(X)
+LEARNERS = {"pathway": "pathway", "1-NN": "1-nn", "SGD (hinge)": "sgd", "MLP (256)": "mlp"}
+"""Row name: the suite's learner (:func:`cortexdev.experiments.streams.make_learner`), so the peers are the suite's."""
 
 
-def learners():
-    return {
-        "pathway": lambda: SensorimotorPathway(),
-        "1-NN": NearestNeighbour,
-        "SGD (hinge)": lambda: SGDClassifier(loss="hinge", random_state=0),
-        "MLP (256)": lambda: MLPClassifier((256,), random_state=0),
-    }
-
-
-def data(name: str, n_train: int, n_test: int):
-    if name == "mnist":
-        X, y = mnist_subset()
-        X = X.reshape(len(X), -1) / 255.0
-        order = np.random.default_rng(0).permutation(len(X))
-        X, y = X[order], y[order]
-        return X[:n_train], y[:n_train], X[-n_test:], y[-n_test:]
-    X, y = fashion_mnist(split="train")
-    Xt, yt = fashion_mnist(split="test")
-    order = np.random.default_rng(0).permutation(len(X))[:n_train]
-    return X[order].reshape(n_train, -1) / 255.0, y[order], Xt[:n_test].reshape(n_test, -1) / 255.0, yt[:n_test]
-
-
-def run_one(make, X, y, Xt, classes, chunk: int = 100):
-    model = make()
+def run_one(name, X, y, Xt, classes, chunk: int = 100):
+    model = make_learner(name)
     start = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
@@ -105,14 +67,15 @@ def main() -> None:
     args = parser.parse_args()
     if args.quick:
         args.n_train, args.n_test, args.repeats = 2_000, 500, 1
-    X, y, Xt, yt = data(args.data, args.n_train, args.n_test)
-    classes = np.unique(y)
+    stream = load_stream(args.data, args.n_train, args.n_test, seed=0)
+    X, y, Xt, yt = stream.X_train, stream.y_train, stream.X_test, stream.y_test
+    classes = np.arange(len(stream.class_names))
     rows = {}
     with threadpool_limits(1):
-        for name, make in learners().items():
+        for name, learner in LEARNERS.items():
             best_train, best_test = np.inf, np.inf
             for _ in range(args.repeats):
-                train, test, predicted = run_one(make, X, y, Xt, classes)
+                train, test, predicted = run_one(learner, X, y, Xt, classes)
                 best_train, best_test = min(best_train, train), min(best_test, test)
             rows[name] = {"train_ms": 1e3 * best_train / len(X), "test_ms": 1e3 * best_test / len(Xt),
                           "accuracy": float(np.mean(predicted == yt))}
