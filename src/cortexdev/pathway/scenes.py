@@ -40,7 +40,7 @@ from cortexdev._checks import is_int
 from cortexdev.data import FASHION_MNIST_CLASSES, fashion_mnist, natural_images
 from cortexdev.pathway.attention import PinholeCamera, attention_windows, radar_to_vehicle, window_box
 
-__all__ = ["TWO_CLASSES", "GARMENT_CLASSES", "TEN_CLASSES", "CLASS_SETS", "class_set_scene", "RadarNoise", "SceneConfig", "WindowSet", "simulate"]
+__all__ = ["TWO_CLASSES", "GARMENT_CLASSES", "TEN_CLASSES", "CLASS_SETS", "class_set_scene", "RadarNoise", "SceneConfig", "WindowSet", "scene_frames", "simulate"]
 
 TWO_CLASSES = (("vehicle", (5, 7, 9)), ("other object", (1, 3)))
 """(name, Fashion-MNIST labels) of the default two classes."""
@@ -214,23 +214,17 @@ def _clutter(rng, n: int, height: float) -> np.ndarray:
     return np.stack([x, np.full(n, height), z], axis=1)
 
 
-def simulate(config: SceneConfig = SceneConfig(), camera: PinholeCamera | None = None, *, fashion=None) -> WindowSet:
-    """Draw the scenes and cut their attention windows, in time order.
+def scene_frames(config: SceneConfig = SceneConfig(), camera: PinholeCamera | None = None, *, fashion=None):
+    """Draw the scenes frame by frame, in time order: what :func:`simulate` cuts its windows from.
 
-    Parameters
-    ----------
-    config : SceneConfig
-    camera : PinholeCamera or None
-        None: :meth:`PinholeCamera.from_field_of_view` (45°, 240×320, 1.2 m high).
-    fashion : (images, labels) or None
-        Fashion-MNIST as :func:`cortexdev.data.fashion_mnist` returns it; None loads the training split.
-
-    Returns
-    -------
-    WindowSet
-        One window per frame: the object's return's window. Frames whose
-        window falls outside the image (a near object off to the side) or is
-        uniform (saturated) are dropped.
+    Yields one dict per frame: ``frame`` (240×320 grey, [0, 1]), ``windows``
+    (m, 56, 56) and ``boxes`` (m, 4; top, bottom, left, right) of the effective
+    radar returns ``kept`` (indices into the frame's returns; the object's
+    return is 0, the others clutter), ``label`` (class index of the object),
+    ``sequence``, ``environment``, ``t`` (frame within the sequence),
+    ``distance``, ``item`` (Fashion-MNIST index) and ``dropped``: True where
+    :func:`simulate` leaves the frame out (the object's window is not among
+    the windows, or it is uniform). Arguments as for :func:`simulate`.
     """
     photographs = natural_images("all")
     _check_config(config, len(photographs))
@@ -242,8 +236,7 @@ def simulate(config: SceneConfig = SceneConfig(), camera: PinholeCamera | None =
     n_classes = len(config.classes)
     fractions = np.full(n_classes, 1.0 / n_classes) if config.class_fractions is None else np.asarray(config.class_fractions)
     margin = int(np.ceil(6 * config.view_shift)) + 2
-    out = {key: [] for key in ("windows", "labels", "sequence", "environment", "distance", "item")}
-    examples, sequence_id = [], 0
+    sequence_id = 0
     for environment in range(config.n_environments):
         base = _background(photographs[environment], camera.image_shape, margin, rng)
         for _ in range(config.sequences_per_environment):
@@ -276,22 +269,55 @@ def simulate(config: SceneConfig = SceneConfig(), camera: PinholeCamera | None =
                 clutter = _clutter(rng, int(rng.integers(0, config.clutter_returns + 1)), config.radar_height)
                 points = np.concatenate([target, clutter])
                 windows, kept = attention_windows(frame, points, camera)
-                # Dropped: a near object that has left the field of view, and a
-                # saturated, uniform window, which carries nothing to learn.
-                if len(kept) == 0 or kept[0] != 0 or np.ptp(windows[0]) == 0:
+                # Dropped by simulate: a near object that has left the field of
+                # view, and a saturated, uniform window, which carries nothing to learn.
+                dropped = bool(len(kept) == 0 or kept[0] != 0 or np.ptp(windows[0]) == 0)
+                yield {
+                    "frame": frame, "windows": windows, "kept": kept,
+                    "boxes": np.array([window_box(camera, points[i]) for i in kept]).reshape(-1, 4),
+                    "target_box": window_box(camera, target[0]), "label": label, "sequence": sequence_id,
+                    "environment": environment, "t": t, "distance": distance, "item": item, "dropped": dropped,
+                }
+                if dropped:
                     continue
-                out["windows"].append(windows[0])
-                out["labels"].append(label)
-                out["sequence"].append(sequence_id)
-                out["environment"].append(environment)
-                out["distance"].append(distance)
-                out["item"].append(item)
-                if t == 0 and not any(e["environment"] == environment for e in examples):
-                    examples.append({"environment": environment, "frame": frame, "box": window_box(camera, target[0]), "window": windows[0]})
                 log_gain += rng.normal(0.0, config.illumination_drift)
                 shading += rng.normal(0.0, config.illumination_drift)
                 shift += rng.normal(0.0, config.view_shift, 2)
             sequence_id += 1
+
+
+def simulate(config: SceneConfig = SceneConfig(), camera: PinholeCamera | None = None, *, fashion=None) -> WindowSet:
+    """Draw the scenes and cut their attention windows, in time order.
+
+    Parameters
+    ----------
+    config : SceneConfig
+    camera : PinholeCamera or None
+        None: :meth:`PinholeCamera.from_field_of_view` (45°, 240×320, 1.2 m high).
+    fashion : (images, labels) or None
+        Fashion-MNIST as :func:`cortexdev.data.fashion_mnist` returns it; None loads the training split.
+
+    Returns
+    -------
+    WindowSet
+        One window per frame: the object's return's window. Frames whose
+        window falls outside the image (a near object off to the side) or is
+        uniform (saturated) are dropped. The frames come from :func:`scene_frames`.
+    """
+    out = {key: [] for key in ("windows", "labels", "sequence", "environment", "distance", "item")}
+    examples = []
+    for shot in scene_frames(config, camera, fashion=fashion):
+        if shot["dropped"]:
+            continue
+        out["windows"].append(shot["windows"][0])
+        out["labels"].append(shot["label"])
+        out["sequence"].append(shot["sequence"])
+        out["environment"].append(shot["environment"])
+        out["distance"].append(shot["distance"])
+        out["item"].append(shot["item"])
+        if shot["t"] == 0 and not any(e["environment"] == shot["environment"] for e in examples):
+            examples.append({"environment": shot["environment"], "frame": shot["frame"], "box": shot["target_box"],
+                             "window": shot["windows"][0]})
     return WindowSet(
         windows=np.asarray(out["windows"]),
         labels=np.asarray(out["labels"], dtype=np.int64),
