@@ -345,3 +345,22 @@ def test_any_image_size_and_blank_images(coder):
     default.n_features_in_ = 28 * 29
     with pytest.raises(ValueError, match="square"):
         default.layer1
+
+
+def test_a_size_changed_by_set_params_after_fit_is_refused_until_fit_builds_anew():
+    rng = np.random.default_rng(0)
+    X, y = rng.random((60, 64)), np.arange(60) % 3
+    net = SensorimotorPathway(grid=(4, 5)).fit(X, y)
+    before = net.predict(X)
+    weights = net.layer2_.bottom_up_.copy()
+    for params, words in (({"grid": (5, 5)}, "built as"), ({"top_down": False, "recruit": "first"}, "top-down"),
+                          ({"readout_k": "x"}, "readout_k")):
+        old = {name: getattr(net, name) for name in params}
+        net.set_params(**params)
+        for call in (lambda: net.predict(X), lambda: net.partial_fit(X[:3], y[:3])):
+            with pytest.raises(ValueError, match=words):
+                call()
+        net.set_params(**old)
+    np.testing.assert_array_equal(net.layer2_.bottom_up_, weights)
+    np.testing.assert_array_equal(net.predict(X), before)
+    assert net.set_params(grid=(5, 5)).fit(X, y).layer2_.grid[:2] == (5, 5)

@@ -396,3 +396,24 @@ def test_sparse_codes_of_windows_at_the_magnitude_bound_are_finite():
     for bad in (windows * 1e300, windows * MAX_MAGNITUDE * 10):
         with pytest.raises(ValueError, match="magnitude"):
             coder.transform(bad)
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+def test_tiny_and_subnormal_data_is_learned_and_keeps_the_state_finite(name):
+    """Values near the bottom of float64 (1e-300, and subnormal 1e-310) underflow in squares and norms, not into NaN."""
+    import warnings
+
+    spec = learner(name)
+    model = spec.make()
+    spec.learn(model, spec.X, spec.rest)
+    for scale in (1e-300, 1e-310):
+        tiny = spec.X / np.abs(spec.X).max() * scale
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # no divide-by-zero or invalid value on the way
+            spec.learn(model, tiny, spec.rest)
+            answers = [query(model, tiny) for query in spec.queries]
+        for array in _float_arrays(state(model)):
+            assert np.isfinite(array).all(), (name, scale)
+        for answer in answers:
+            for array in _float_arrays(state(answer)):
+                assert np.isfinite(array).all(), (name, scale)

@@ -291,3 +291,16 @@ def test_node_means_follow_the_amnesic_average_of_eq_2_2():
     for label in range(2):
         np.testing.assert_allclose(stats.x_means_[label], reference[label].mean_, atol=1e-12)
     assert stats.counts_.tolist() == [200.0, 200.0]
+
+
+def test_a_huge_beam_is_the_whole_tree_and_allocates_nothing_more():
+    """n_active only bounds the search: 2**62 once allocated an (n, 2**62) array; now it is a full search."""
+    from cortexdev.tree import LBIHDRClassifier
+
+    rng = np.random.default_rng(3)
+    X, y = rng.random((300, 12)), np.arange(300) % 3
+    huge = LBIHDRClassifier(capacity=20, n_active=2**62, random_state=0).fit(X, y)
+    full = LBIHDRClassifier(capacity=20, n_active=10_000, random_state=0).fit(X, y)
+    assert len(huge.tree_.nodes_) > 3  # a tree with levels, so the beam matters
+    for a, b in zip(huge.kneighbors(X[:50], n_neighbors=4), full.kneighbors(X[:50], n_neighbors=4)):
+        np.testing.assert_array_equal(a, b)

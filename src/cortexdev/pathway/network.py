@@ -222,6 +222,14 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             raise ValueError(f"readout_k must be an integer in [1, {MAX_COUNT}], got {self.readout_k!r}")
         if isinstance(self.sharpness, bool) or not isinstance(self.sharpness, (int, float)) or not 0 <= self.sharpness <= 1e6:
             raise ValueError(f"sharpness must be a number in [0, 1e6], got {self.sharpness!r}")
+        layer2 = vars(self).get("layer2_")
+        if layer2 is not None and "ages_" in vars(layer2):  # built: its sizes are fixed until fit() builds anew
+            built = tuple(layer2.grid[:2])
+            if grid != built:
+                raise ValueError(f"grid={grid}, but layer 2 was built as {built}: fit() builds the pathway anew")
+            if bool(self.top_down) != (layer2.n_top > 0):
+                raise ValueError(f"top_down={self.top_down}, but layer 2 was built "
+                                 f"{'with' if layer2.n_top else 'without'} top-down input: fit() builds the pathway anew")
 
     @property
     def layer1(self) -> SparseCoder | None:
@@ -389,6 +397,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
     def layer2_response(self, X) -> np.ndarray:
         """Layer 2's testing responses (n, rows × cols): no motor imposed, top-down silent."""
         check_is_fitted(self, "classes_")
+        self._check_params()
         X = validate_data(self, X, reset=False, dtype=np.float64)
         check_finite_scale("X", X)
         S = self._code(X)

@@ -317,6 +317,7 @@ class HDRTree:
             The prototypes' y^.
         """
         sqnorms = np.einsum("ij,ij->i", X, X)
+        n_active = min(int(n_active), len(self.nodes_))  # a beam cannot hold more leaves than the tree has
         leaves = self.router.route(X, n_active).ravel()
         reached = leaves >= 0
         samples = np.repeat(np.arange(len(X)), n_active)[reached]
