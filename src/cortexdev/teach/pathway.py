@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 import threading
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -72,14 +73,26 @@ class Box(BaseModel):
 
 
 class PathwayWorkspace(Workspace):
+    """The pathway workspace over ``state_dir/pathway``.
+
+    ``scenes``: the simulated frames to step through; ``network``: keyword
+    arguments of the :class:`~cortexdev.pathway.SensorimotorPathway` it
+    teaches (None: the defaults; ``cortexdev.pathway.LITERAL``: the
+    dissertation's 15×15 pathway with sparse coding).
+    """
+
     name = "pathway"
 
-    def __init__(self, state_dir, scenes: SceneChoice = SceneChoice()):
+    def __init__(self, state_dir, scenes: SceneChoice = SceneChoice(), network: dict | None = None):
         super().__init__(state_dir)
         self.scenes = scenes
+        self.network = _network_params(network)
         saved = self.load_json("teach", {})
         if saved.get("scenes", asdict(scenes)) != asdict(scenes):
             saved = {}  # labels of other scenes do not apply to these frames
+        if saved.get("network", self.network) != self.network:  # another network: the labels stay, it relearns them
+            saved = {key: value for key, value in saved.items() if key not in ("log", "generation")}
+            saved["generation"] = int(self.load_json("teach", {}).get("generation", 0)) + 1
         self.labels: list[dict] = list(saved.get("labels", []))
         self.uploads: list[dict] = list(saved.get("uploads", []))
         self.drawn: dict[str, list] = dict(saved.get("drawn", {}))
@@ -88,6 +101,7 @@ class PathwayWorkspace(Workspace):
         self.log: list[list] = [list(entry) for entry in saved.get("log", [])]
         self._frames: list[dict] | None = None
         self._timer: threading.Timer | None = None
+        self._checkpointing = threading.Lock()
         self.notice: str | None = None
         self.net = None
         self._restore()
@@ -151,7 +165,7 @@ class PathwayWorkspace(Workspace):
     def _network(self):
         from cortexdev.pathway import SensorimotorPathway
 
-        return SensorimotorPathway()
+        return SensorimotorPathway(**{key: tuple(v) if isinstance(v, list) else v for key, v in self.network.items()})
 
     def teach(self, index: int, window: int, label, learn: bool = True) -> dict:
         """Store a label for a window and (``learn``) learn the window at once; returns the answer before learning."""
@@ -286,6 +300,7 @@ class PathwayWorkspace(Workspace):
     def _save(self) -> None:
         self.save_json("teach", {"scenes": asdict(self.scenes), "labels": self.labels, "uploads": self.uploads,
                                  "drawn": self.drawn, "seen": self.seen, "generation": self.generation,
+                                 "network": self.network,
                                  "log": self.log})
 
     def _checkpoints(self, generation: int) -> dict[int, Path]:
@@ -297,18 +312,27 @@ class PathwayWorkspace(Workspace):
         return found
 
     def checkpoint(self) -> None:
-        """Save the network now (as ``net_g<generation>_<entries learned>``) and drop older checkpoints."""
-        with self.access(write=False):
-            if self._timer is not None:
-                self._timer.cancel()
-                self._timer = None
-            n = len(self.log)
-            if self.net is None or n in self._checkpoints(self.generation):
-                return
-            self.save_model(f"net_g{self.generation}_{n}", self.net)
-            for old, path in self._checkpoints(self.generation).items():
-                if old != n:
-                    path.unlink(missing_ok=True)
+        """Save the network now (as ``net_g<generation>_<entries learned>``) and drop older checkpoints.
+
+        The network is copied under the lock and written outside it, so teach
+        steps go on while the (multi-MB) file is written.
+        """
+        import copy
+
+        with self._checkpointing:
+            with self.access(write=False):
+                if self._timer is not None:
+                    self._timer.cancel()
+                    self._timer = None
+                n, generation = len(self.log), self.generation
+                if self.net is None or n in self._checkpoints(generation):
+                    return
+                snapshot = copy.deepcopy(self.net)
+            self.save_model(f"net_g{generation}_{n}", snapshot)
+            with self.access(write=False):
+                for old, path in self._checkpoints(generation).items():
+                    if old != n and (generation != self.generation or old < n):
+                        path.unlink(missing_ok=True)
 
     def _schedule_checkpoint(self, delay: float = 2.0) -> None:
         if self._timer is None:
@@ -412,6 +436,20 @@ class PathwayWorkspace(Workspace):
                 return self.reset()
 
         return router
+
+
+def _network_params(network) -> dict:
+    """``network`` (SensorimotorPathway keyword arguments, JSON-able: the workspace saves them) checked."""
+    from cortexdev.pathway import SensorimotorPathway
+
+    if network is None:
+        return {}
+    if not isinstance(network, dict):
+        raise TypeError(f"network must be a dict of SensorimotorPathway arguments, got {type(network).__name__}")
+    params = {key: list(value) if isinstance(value, tuple) else value for key, value in network.items()}
+    json.dumps(params)  # TypeError if a value cannot be saved with the labels
+    SensorimotorPathway(**network)  # TypeError on an unknown argument
+    return params
 
 
 @functools.lru_cache(maxsize=4)

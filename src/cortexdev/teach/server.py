@@ -9,12 +9,16 @@ Security: with a token (required by :func:`serve` for any host but the
 loopback one), every request must carry it: the ``Authorization: Bearer``
 header, the ``X-Teach-Token`` header, or the cookie that the page gets when it
 is first opened as ``/?token=...``. Compared in constant time.
+
+Every response carries ``Server-Timing: app;dur=<ms>``, the server's time for
+the request (what ``benchmarks/bench_teach.py`` reads).
 """
 
 from __future__ import annotations
 
 import hmac
 import secrets
+import time
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -78,15 +82,16 @@ def create_app(state_dir, token: str | None = None, workspaces=("pathway", "navi
 
     @app.middleware("http")
     async def check_token(request: Request, call_next):
-        if token is None:
-            return await call_next(request)
-        given = _given_token(request)
-        if given is None or not hmac.compare_digest(given.encode(), token.encode()):
-            return JSONResponse({"detail": "a valid token is required (open the address the server printed)"},
-                                status_code=401)
+        start = time.perf_counter()
+        if token is not None:
+            given = _given_token(request)
+            if given is None or not hmac.compare_digest(given.encode(), token.encode()):
+                return JSONResponse({"detail": "a valid token is required (open the address the server printed)"},
+                                    status_code=401)
         response = await call_next(request)
-        if request.query_params.get("token") is not None:
+        if token is not None and request.query_params.get("token") is not None:
             response.set_cookie(TOKEN_COOKIE, token, httponly=True, samesite="strict")
+        response.headers["Server-Timing"] = f"app;dur={1000 * (time.perf_counter() - start):.3f}"
         return response
 
     @app.exception_handler(ValueError)
