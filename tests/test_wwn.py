@@ -342,6 +342,24 @@ def test_save_load_gives_identical_predictions(trained, tmp_path):
         np.testing.assert_array_equal(a.types, b.types)
 
 
+def test_respond_answers_as_predict_and_keeps_the_pre_responses(trained):
+    net, (X, P, T) = trained
+    for kwargs in ({}, {"positions": P}, {"types": T}):
+        predicted, responded = net.predict(X, **kwargs), net.respond(X, **kwargs)
+        for field in ("positions", "types", "v2_winners"):
+            np.testing.assert_array_equal(getattr(responded, field), getattr(predicted, field))
+    shapes = {name: getattr(responded, name).shape for name in ("v2", "pp", "it", "pm", "tm")}
+    n = len(X)
+    assert shapes == {"v2": (n, net.v2_.n_neurons), "pp": (n, net.pp_.n_neurons), "it": (n, net.it_.n_neurons),
+                      "pm": (n, net.n_positions**2), "tm": (n, net.n_types)}
+    # The motors' answers and V2's winner are the top-1 of the kept pre-responses among the neurons that may win.
+    where = responded.positions[:, 0] * net.n_positions + responded.positions[:, 1]
+    for values, layer, answer in ((responded.pm, net.pm_, where), (responded.tm, net.tm_, responded.types),
+                                  (responded.v2, net.v2_, responded.v2_winners)):
+        masked = np.where(layer.ages_ > 1, np.round(values, 12), -np.inf)
+        np.testing.assert_array_equal(np.argmax(masked, axis=1), answer)
+
+
 def test_bad_input_raises_and_leaves_the_network_unchanged(trained):
     net, (X, P, T) = trained
     before = [layer.bottom_up_.copy() for layer in (net.v2_, net.pp_, net.it_)]

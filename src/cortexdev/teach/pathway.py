@@ -34,8 +34,6 @@ from pydantic import BaseModel, Field
 
 from cortexdev.teach.workspace import Job, NotFound, Workspace, decode_image, encode_png, read_upload
 
-_read_body = read_upload  # the name the other workspaces first used
-
 __all__ = ["PathwayWorkspace", "SceneChoice", "MAX_LABEL_LENGTH", "MAX_FRAME_SIDE"]
 
 MAX_LABEL_LENGTH = 40

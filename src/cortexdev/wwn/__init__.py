@@ -1,5 +1,5 @@
 """The Where-What Network (chapter 5)."""
 
-from cortexdev.wwn.network import WhereWhatNetwork, WhereWhatPrediction
+from cortexdev.wwn.network import WhereWhatNetwork, WhereWhatPrediction, WhereWhatResponse
 
-__all__ = ["WhereWhatNetwork", "WhereWhatPrediction"]
+__all__ = ["WhereWhatNetwork", "WhereWhatPrediction", "WhereWhatResponse"]

@@ -413,6 +413,65 @@ def _respond_top1(area, bottom, top, separate, candidates, y, post):
     return winner
 
 
+class TestWork(NamedTuple):
+    """The test-time work arrays of one call; after a sample, each area's pre-response of the last iteration."""
+
+    v2_top: np.ndarray
+    pp_bottom: np.ndarray
+    it_bottom: np.ndarray
+    v2_pre: np.ndarray
+    pp_pre: np.ndarray
+    it_pre: np.ndarray
+    pp_top: np.ndarray
+    it_top: np.ndarray
+    y2: np.ndarray
+    yp: np.ndarray
+    yi: np.ndarray
+    pm_pre: np.ndarray
+    tm_pre: np.ndarray
+    z2: np.ndarray
+    """V2's top-down input: the PP (times ``pp_gain``) and IT responses of the previous iteration."""
+
+
+@njit(cache=True)
+def test_work(areas):
+    v2, pp, it, pm, tm = areas
+    n2, npp, nit = v2.bottom_up.shape[0], pp.bottom_up.shape[0], it.bottom_up.shape[0]
+    return TestWork(np.empty(n2), np.empty(npp), np.empty(nit), np.empty(n2), np.empty(npp), np.empty(nit),
+                    np.zeros(npp), np.zeros(nit), np.zeros(n2), np.zeros(npp), np.zeros(nit),
+                    np.empty(pm.bottom_up.shape[0]), np.empty(tm.bottom_up.shape[0]), np.zeros(npp + nit))
+
+
+@njit(cache=True)
+def _test_sample(bottom_up, given_position, given_type, areas, candidates, wiring, work):
+    """One sample's test-time iterations (no pulvinar, no learning); returns (V2 winner, PM winner, TM winner).
+
+    ``work`` keeps every area's pre-response of the last iteration (PM's and TM's of the final responses).
+    """
+    v2, pp, it, pm, tm = areas
+    npp = pp.bottom_up.shape[0]
+    work.z2[:] = 0.0
+    work.pp_top[:] = 0.0
+    work.it_top[:] = 0.0
+    if given_position >= 0:
+        kernels.one_hot_cosine(pp.top_down, pp.top_norms, given_position, work.pp_top)
+    if given_type >= 0:
+        kernels.one_hot_cosine(it.top_down, it.top_norms, given_type, work.it_top)
+    w2 = 0
+    for _ in range(wiring.n_iterations):
+        kernels.sparse_cosine(v2.top_down, v2.top_norms, work.z2, work.v2_top)
+        w2 = _respond_top1(v2, bottom_up, work.v2_top, wiring.separate, candidates[0], work.y2, work.v2_pre)
+        kernels.sparse_cosine(pp.bottom_up, pp.bottom_norms, work.y2, work.pp_bottom)
+        _respond_top1(pp, work.pp_bottom, work.pp_top, wiring.separate, candidates[1], work.yp, work.pp_pre)
+        kernels.sparse_cosine(it.bottom_up, it.bottom_norms, work.y2, work.it_bottom)
+        _respond_top1(it, work.it_bottom, work.it_top, wiring.separate, candidates[2], work.yi, work.it_pre)
+        work.z2[:npp] = wiring.pp_gain * work.yp
+        work.z2[npp:] = work.yi
+    kernels.sparse_cosine(pm.bottom_up, pm.bottom_norms, work.yp, work.pm_pre)
+    kernels.sparse_cosine(tm.bottom_up, tm.bottom_norms, work.yi, work.tm_pre)
+    return w2, kernels.first_max(work.pm_pre, candidates[3]), kernels.first_max(work.tm_pre, candidates[4])
+
+
 @njit(cache=True)
 def predict(bottom_up, given_positions, given_types, areas, candidates, wiring, out_positions, out_types, out_v2):
     """Test-time iterations (no pulvinar, no learning) from the V2-L4 pre-responses ``bottom_up``.
@@ -421,34 +480,28 @@ def predict(bottom_up, given_positions, given_types, areas, candidates, wiring, 
     ``given_types[s] >= 0`` imposes TM (object-based attention); -1 is free viewing.
     ``candidates`` holds, per area, the neurons that may win.
     """
-    v2, pp, it, pm, tm = areas
-    n2, npp, nit = v2.bottom_up.shape[0], pp.bottom_up.shape[0], it.bottom_up.shape[0]
-    b23, bp, bi = np.empty(n2), np.empty(npp), np.empty(nit)
-    post2, postp, posti = np.empty(n2), np.empty(npp), np.empty(nit)
-    tp, ti = np.zeros(npp), np.zeros(nit)
-    y2, yp, yi = np.zeros(n2), np.zeros(npp), np.zeros(nit)
-    pm_pre, tm_pre = np.empty(pm.bottom_up.shape[0]), np.empty(tm.bottom_up.shape[0])
-    z2 = np.zeros(npp + nit)
+    work = test_work(areas)
     for s in range(bottom_up.shape[0]):
-        z2[:] = 0.0
-        tp[:] = 0.0
-        ti[:] = 0.0
-        if given_positions[s] >= 0:
-            kernels.one_hot_cosine(pp.top_down, pp.top_norms, given_positions[s], tp)
-        if given_types[s] >= 0:
-            kernels.one_hot_cosine(it.top_down, it.top_norms, given_types[s], ti)
-        w2 = 0
-        for _ in range(wiring.n_iterations):
-            kernels.sparse_cosine(v2.top_down, v2.top_norms, z2, b23)
-            w2 = _respond_top1(v2, bottom_up[s], b23, wiring.separate, candidates[0], y2, post2)
-            kernels.sparse_cosine(pp.bottom_up, pp.bottom_norms, y2, bp)
-            _respond_top1(pp, bp, tp, wiring.separate, candidates[1], yp, postp)
-            kernels.sparse_cosine(it.bottom_up, it.bottom_norms, y2, bi)
-            _respond_top1(it, bi, ti, wiring.separate, candidates[2], yi, posti)
-            z2[:npp] = wiring.pp_gain * yp
-            z2[npp:] = yi
-        kernels.sparse_cosine(pm.bottom_up, pm.bottom_norms, yp, pm_pre)
-        kernels.sparse_cosine(tm.bottom_up, tm.bottom_norms, yi, tm_pre)
-        out_v2[s] = w2
-        out_positions[s] = kernels.first_max(pm_pre, candidates[3])
-        out_types[s] = kernels.first_max(tm_pre, candidates[4])
+        out_v2[s], out_positions[s], out_types[s] = _test_sample(
+            bottom_up[s], given_positions[s], given_types[s], areas, candidates, wiring, work
+        )
+
+
+@njit(cache=True)
+def respond(bottom_up, given_positions, given_types, areas, candidates, wiring, out_positions, out_types, out_v2,
+            responses):
+    """:func:`predict`, also keeping each sample's pre-responses: ``responses`` is (V2, PP, IT, PM, TM), (N, n) each.
+
+    V2, PP and IT: the pre-responses of the last iteration (mixed, Eq. 4.10);
+    PM and TM: those the motors' answers are read from.
+    """
+    work = test_work(areas)
+    for s in range(bottom_up.shape[0]):
+        out_v2[s], out_positions[s], out_types[s] = _test_sample(
+            bottom_up[s], given_positions[s], given_types[s], areas, candidates, wiring, work
+        )
+        responses[0][s] = work.v2_pre
+        responses[1][s] = work.pp_pre
+        responses[2][s] = work.it_pre
+        responses[3][s] = work.pm_pre
+        responses[4][s] = work.tm_pre

@@ -17,7 +17,7 @@ from cortexdev.wwn import kernels
 from cortexdev.wwn.blocks import batched_bottom_up
 from cortexdev.wwn.state import check_network_state
 
-__all__ = ["WhereWhatNetwork", "WhereWhatPrediction"]
+__all__ = ["WhereWhatNetwork", "WhereWhatPrediction", "WhereWhatResponse"]
 
 RECRUIT_DEFAULT = 0.6
 """Default ``recruit_below``, chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
@@ -48,6 +48,22 @@ class WhereWhatPrediction:
     positions: np.ndarray
     types: np.ndarray
     v2_winners: np.ndarray
+
+
+@dataclass(frozen=True)
+class WhereWhatResponse(WhereWhatPrediction):
+    """A :class:`WhereWhatPrediction` with each area's pre-responses per image (:meth:`WhereWhatNetwork.respond`).
+
+    ``v2`` (N, n_v2), ``pp`` (N, n_pp), ``it`` (N, n_it): the last
+    iteration's mixed pre-responses, grids C-ordered as the areas' (V2:
+    position-major, depth last); ``pm`` (N, positions**2), ``tm`` (N, n_types).
+    """
+
+    v2: np.ndarray
+    pp: np.ndarray
+    it: np.ndarray
+    pm: np.ndarray
+    tm: np.ndarray
 
 
 @register
@@ -525,6 +541,26 @@ class WhereWhatNetwork(BaseEstimator):
         -------
         WhereWhatPrediction with ``positions`` (N, 2) from PM and ``types`` (N,) from TM.
         """
+        return self._test_time(images, positions, types, keep=False)[0]
+
+    def respond(self, images, positions=None, types=None) -> WhereWhatResponse:
+        """:meth:`predict`, with each area's pre-responses: what the maps of attention show.
+
+        The same kernel as :meth:`predict` answers (:func:`cortexdev.wwn.kernels.respond`),
+        so ``positions``, ``types`` and ``v2_winners`` are :meth:`predict`'s, bit for bit.
+
+        Returns
+        -------
+        WhereWhatResponse with the prediction's fields and, per image, ``v2``
+        (N, n_v2), ``pp`` (N, n_pp) and ``it`` (N, n_it): the mixed
+        pre-responses (Eq. 4.10) of the last iteration, and ``pm`` (N,
+        positions**2) and ``tm`` (N, n_types): those PM and TM answer from.
+        """
+        prediction, responses = self._test_time(images, positions, types, keep=True)
+        return WhereWhatResponse(prediction.positions, prediction.types, prediction.v2_winners, *responses)
+
+    def _test_time(self, images, positions, types, keep: bool):
+        """(prediction, the V2, PP, IT, PM, TM pre-responses if ``keep`` else None): the test-time iterations."""
         self._check_trained()
         images = self._check_images(images)
         n = len(images)
@@ -542,10 +578,16 @@ class WhereWhatNetwork(BaseEstimator):
         areas = tuple(layer.area() for layer in self._areas())
         candidates = tuple(self._candidates(layer) for layer in self._areas())
         wiring = self._wiring()
+        responses = tuple(np.zeros((n, layer.n_neurons)) for layer in self._areas()) if keep else None
         for start, block in self._bottom_up_blocks(images, _CHUNK):
             part = slice(start, start + len(block))
-            kernels.predict(block, given_p[part], given_t[part], areas, candidates, wiring, out_p[part], out_t[part], out_v2[part])
-        return WhereWhatPrediction(np.column_stack(np.divmod(out_p, self.n_positions)), out_t, out_v2)
+            outputs = (out_p[part], out_t[part], out_v2[part])
+            if not keep:
+                kernels.predict(block, given_p[part], given_t[part], areas, candidates, wiring, *outputs)
+            else:
+                kernels.respond(block, given_p[part], given_t[part], areas, candidates, wiring, *outputs,
+                                tuple(r[part] for r in responses))
+        return WhereWhatPrediction(np.column_stack(np.divmod(out_p, self.n_positions)), out_t, out_v2), responses
 
     def evaluate(self, images, positions, types) -> dict:
         """Recognition and position error (px) in the three attention modes (§5.8.4)."""

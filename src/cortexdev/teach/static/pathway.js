@@ -184,6 +184,7 @@
   }));
 
   teach.guard(async () => {
+    if (!(await teach.mounted).includes("pathway")) return;
     teach.say("loading the scenes…");
     const s = await teach.api("/api/pathway/state");
     if (s.n_frames === 0) { teach.say(s.notice || "no frames: upload an image", true); return; }

@@ -68,3 +68,16 @@ document.querySelectorAll(".tab").forEach((button) => button.addEventListener("c
   document.querySelectorAll(".workspace").forEach((s) => s.classList.toggle("active", s.id === button.dataset.tab));
   document.dispatchEvent(new CustomEvent("teach:tab", { detail: button.dataset.tab }));
 }));
+
+// The workspaces this server mounts: tabs of the others are hidden, and the first one shown is opened.
+teach.mounted = teach.api("/api/workspaces").then((data) => {
+  const names = data.workspaces;
+  const buttons = [...document.querySelectorAll(".tab")];
+  for (const button of buttons) button.hidden = !names.includes(button.dataset.tab);
+  const active = buttons.find((b) => b.classList.contains("active"));
+  if (active && active.hidden) {
+    const first = buttons.find((b) => !b.hidden);
+    if (first) first.click();
+  }
+  return names;
+}).catch((error) => { teach.say(error.message, true); return []; });
