@@ -530,3 +530,28 @@ def test_thirty_epochs_meet_the_targets_on_held_out_backgrounds(objects, tmp_pat
     if objects == "paper":
         assert last["position_given"]["recognition"] >= last["free"]["recognition"]
         assert last["type_given"]["position_error_px"] <= last["free"]["position_error_px"]
+
+
+def test_a_size_changed_by_set_params_after_training_is_refused_until_fit_builds_anew(paper):
+    """Changed sizes once reached the compiled kernels, which index by the areas' shapes; now they are refused."""
+    objects, _, _ = paper
+    X, P, T = where_what_stimuli(objects, natural_images("train"), n=60, rng=0)
+    net = WhereWhatNetwork(n_types=5, random_state=0).partial_fit(X, P, T)
+    before = {k: v.copy() for k, v in vars(net.v2_).items() if isinstance(v, np.ndarray)}
+    answer = net.predict(X[:10])
+    for params in ({"n_types": 6}, {"v2_depth": 4}, {"pp_grid": (10, 10)}, {"it_grid": (5, 5)}, {"object_size": 19},
+                   {"input_size": 44}):
+        old = {name: getattr(net, name) for name in params}
+        net.set_params(**params)
+        for call in (lambda: net.predict(X[:10]), lambda: net.partial_fit(X[:2], P[:2], T[:2])):
+            with pytest.raises(ValueError, match="fit\\(\\) builds the network anew"):
+                call()
+        net.set_params(**old)
+    for name, value in before.items():
+        np.testing.assert_array_equal(vars(net.v2_)[name], value, err_msg=name)
+    again = net.predict(X[:10])
+    assert (again.positions == answer.positions).all() and (again.types == answer.types).all()
+    with pytest.raises(ValueError, match="n_iterations must be at most"):
+        WhereWhatNetwork(n_types=5, n_iterations=10**9).partial_fit(X[:2], P[:2], T[:2])
+    refit = net.set_params(v2_depth=2).fit(X, P, T)
+    assert refit.v2_.grid[2] == 2

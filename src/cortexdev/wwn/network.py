@@ -36,6 +36,10 @@ _HOOD_LAYERS = ("v2", "all")
 _COMPETITIONS = ("mixed", "separate")
 
 
+MAX_ITERATIONS = 1000
+"""Largest ``n_iterations`` (the dissertation runs 3; more only makes a run slower)."""
+
+
 @dataclass(frozen=True)
 class WhereWhatPrediction:
     """The motors' answer: PM gives ``positions`` (N, 2) as (row, col), TM gives ``types`` (N,).
@@ -255,7 +259,9 @@ class WhereWhatNetwork(BaseEstimator):
         """Positions per axis."""
         return self.input_size - self.object_size + 1
 
-    def _check_params(self) -> None:
+    def _check_params(self, built: bool = True) -> None:
+        """ValueError/TypeError unless the parameters are valid (and, with ``built``, fit the areas already built)."""
+
         def integer(name, low):
             value = getattr(self, name)
             if not is_int(value) or value < low:
@@ -288,9 +294,25 @@ class WhereWhatNetwork(BaseEstimator):
             integer("neighbourhood_samples", 0)
         if self.idle_samples is not None:
             integer("idle_samples", 0)
+        if self.n_iterations > MAX_ITERATIONS:
+            raise ValueError(f"n_iterations must be at most {MAX_ITERATIONS} (each is a full pass of every area "
+                             f"per sample), got {self.n_iterations!r}")
         check_schedule(self.schedule)
         neighbourhood_offsets(self.neighbourhood)
-        self._layer_specs()  # the areas' own checks (init, g)
+        specs = self._layer_specs()  # the areas' own checks (init, g)
+        if built and "v2_" in vars(self):  # trained: the sizes are those the areas were built with until fit() builds anew
+            for name, spec in specs.items():
+                layer = vars(self).get(name)
+                built = None if layer is None else (tuple(layer.grid), layer.n_inputs, layer.n_top)
+                if built is not None and built != (tuple(spec["grid"]), spec["n_inputs"], spec["n_top"]):
+                    raise ValueError(
+                        f"the parameters ask area {name.rstrip('_')} for grid {tuple(spec['grid'])}, {spec['n_inputs']} "
+                        f"inputs and {spec['n_top']} top-down lines, but it was built with {built[0]}, {built[1]} and "
+                        f"{built[2]} (a size changed by set_params after training): fit() builds the network anew")
+            crs = vars(self).get("v2_crs_")
+            if crs is not None and crs.shape[1:] != (self.input_size**2,):
+                raise ValueError(f"input_size={self.input_size}, but the network was trained on "
+                                 f"{int(round(np.sqrt(crs.shape[1])))}-pixel images: fit() builds the network anew")
 
     def _layer_specs(self) -> dict:
         """Each area's InPlaceLayer parameters: the rule the network runs, in the layers' alpha convention."""
@@ -440,7 +462,7 @@ class WhereWhatNetwork(BaseEstimator):
             raise TypeError(f"epochs must be an int, got {type(epochs).__name__} {epochs!r}")
         if epochs < 1:
             raise ValueError(f"epochs must be >= 1, got {epochs}")
-        self._check_params()
+        self._check_params(built=False)  # fit builds the areas anew
         images = self._check_images(images)
         positions = self._check_positions(positions, len(images))
         types = self._check_types(types, len(images))
@@ -455,6 +477,7 @@ class WhereWhatNetwork(BaseEstimator):
     def _check_trained(self) -> None:
         if not hasattr(self, "v2_"):
             raise ValueError("this WhereWhatNetwork is not trained yet: call partial_fit first")
+        self._check_params()
 
     def v2_bottom_up(self, images, chunk: int = _CHUNK) -> np.ndarray:
         """V2-L4 pre-responses (Eq. 5.2) of a batch of raw images, (N, n_v2).
