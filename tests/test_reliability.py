@@ -232,8 +232,8 @@ def _wwn():
         X=images, rest=(P, T), learn=lambda m, X, r: m.partial_fit(X, *r), fit=lambda m, X, r: m.fit(X, *r),
         bad_rest=[("position off the grid", (P + 4, T)), ("float positions", (P + 0.5, T)),
                   ("type out of range", (P, T + 2)), ("types one short", (P, T[:-1]))],
-        bad_params=[{"gamma_v2": 2.0}, {"n_iterations": 0}, {"pulvinar_winner": "x"}, {"init": "ones"},
-                    {"surround_sigma": -1.0}, {"schedule": "fast"}],
+        bad_params=[{"gamma_v2": 2.0}, {"n_iterations": 0}, {"n_iterations": 10**9}, {"pulvinar_winner": "x"},
+                    {"init": "ones"}, {"surround_sigma": -1.0}, {"schedule": "fast"}],
         queries=[lambda m, X: m.predict(X)],
         extra={"params": [(f"epochs={epochs!r}", lambda m, e=epochs: m.fit(images, P, T, epochs=e))
                           for epochs in ("2", 0, -1, 1.5, True, None)]},
@@ -255,7 +255,7 @@ def _agent():
                   ("NaN headings", (views, types, headings * np.nan)),
                   ("1e300 headings", (views, types, headings * 1e300)), ("headings one short", (views, types, headings[:-1]))],
         bad_params=[{"capacity": 0}, {"n_types": 1}, {"discount": 2.0}, {"heading_tree": "cart"},
-                    {"merge_threshold": -1.0}, {"covert_epochs": 0}],
+                    {"merge_threshold": -1.0}, {"covert_epochs": 0}, {"covert_epochs": 10**9}],
         queries=[lambda m, X: m.predict(views, X)],
     )
 

@@ -19,6 +19,10 @@ and :class:`~cortexdev.motivation.MotivationalSystem`. Per frame and window:
    of step 2 included, so that a new state starts from the teacher's verdict
    on its own image.
 
+A person teaches the same steps frame by frame: :meth:`covert_act` runs
+steps 1-3 on one view and :meth:`covert_reward` gives the person's verdict
+on one window's action (``cortexdev.teach.navigation``).
+
 The attended boundary location e_i is the middle column of the chosen range
 (§2.2). Predicting, the action is the largest-Q action of the nearest state.
 
@@ -71,7 +75,7 @@ from cortexdev.navigation.road import (
 )
 from cortexdev.tree import IHDRRegressor, LBIHDRClassifier, LBIHDRRegressor
 
-__all__ = ["ATTEND_NEIGHBORS", "BOUNDARY_TYPES", "COVERT_EPOCHS", "HEADING_TREES", "MERGE_REPEATS", "NavigationAgent",
+__all__ = ["ATTEND_NEIGHBORS", "BOUNDARY_TYPES", "COVERT_EPOCHS", "HEADING_TREES", "MAX_COVERT_EPOCHS", "MERGE_REPEATS", "NavigationAgent",
            "PATH_SCALE", "attended_locations", "road_vector"]
 
 HEADING_TREES = {"lbihdr": LBIHDRRegressor, "ihdr": IHDRRegressor}
@@ -82,6 +86,8 @@ BOUNDARY_TYPES = 10
 """Default boundary types per window (the dissertation: 5; chosen with ATTEND_NEIGHBORS)."""
 COVERT_EPOCHS = 5
 """Default passes of :meth:`NavigationAgent.partial_fit` through the covert level (chosen with ATTEND_NEIGHBORS)."""
+MAX_COVERT_EPOCHS = 1000
+"""Largest ``covert_epochs`` (more only makes a call slower)."""
 MERGE_REPEATS = 1e-3
 """Default covert merge threshold: below the smallest distance of two distinct windows (1/255)."""
 PATH_SCALE = 10.0
@@ -288,6 +294,42 @@ class NavigationAgent(BaseEstimator):
             self.heading_.partial_fit(x, [target])
         return self
 
+    def covert_act(self, view) -> np.ndarray:
+        """Steps 1-3 on one view (80, 160, 3) uint8: per window, queue, update the tree, choose a boundary type.
+
+        Returns the six internal actions taken, (6,) int64, window order of
+        ``road.WINDOW_ORIGINS``; each window's queue then holds the states its
+        action was chosen at (the top-1 one first), awaiting the teacher's
+        verdict by :meth:`covert_reward`. A frame the teacher judges through
+        these two methods is the step of :meth:`learn_covert` with a person
+        in place of the ground truth.
+        """
+        views, _ = self._check_frames(np.asarray(view)[None])
+        self._check_params()
+        windows = _window_inputs(views)[0]
+        if not hasattr(self, "windows_"):
+            self._build_covert()
+        actions = np.array([self._covert_propose(i, windows[i]) for i in range(_N_WINDOWS)], dtype=np.int64)
+        self.n_frames_seen_ += 1
+        return actions
+
+    def covert_reward(self, window: int, reward: float, action: int, end_episode: bool = False) -> None:
+        """Steps 5-6 for one window: the teacher's ``reward`` for ``action``, taken at the window's queued states.
+
+        Eq. 2.9 needs the next state's value, so the reward waits for the
+        window's next queue; ``end_episode`` applies it at once with no next
+        state (Q(s(t+1), a*(t+1)) = 0), as a person's verdict on one frame is.
+        A positive reward counts in ``covert_rewards_[0]``, any other in ``[1]``.
+        """
+        self._check_fitted("motivation_")
+        if not is_int(window) or not 0 <= window < _N_WINDOWS:
+            raise ValueError(f"window must be an int in 0..{_N_WINDOWS - 1}, got {window!r}")
+        motivation = self.motivation_[window]
+        motivation.reward(reward, action)
+        self.covert_rewards_[0 if reward > 0 else 1] += 1
+        if end_episode:
+            motivation.end_episode()
+
     # -- behaviour -----------------------------------------------------------------------------------------
 
     def attend(self, views) -> np.ndarray:
@@ -329,6 +371,11 @@ class NavigationAgent(BaseEstimator):
     # -- internals -----------------------------------------------------------------------------------------
 
     def _covert_step(self, i: int, x: np.ndarray, truth: int) -> int:
+        action = self._covert_propose(i, x)
+        self.covert_reward(i, 1.0 if action == truth else -1.0, action)
+        return action
+
+    def _covert_propose(self, i: int, x: np.ndarray) -> int:
         tree, motivation = self.windows_[i], self.motivation_[i]
         x = x[None, :]
         if not hasattr(tree, "tree_"):  # the first window: it becomes state 0, knowing nothing
@@ -344,11 +391,7 @@ class NavigationAgent(BaseEstimator):
             if tree.n_prototypes_ > before:
                 queue = np.append(queue, tree.n_prototypes_ - 1)
         motivation.observe_states(queue)
-        action = motivation.act()
-        correct = action == truth
-        motivation.reward(1.0 if correct else -1.0, action)
-        self.covert_rewards_[0 if correct else 1] += 1
-        return action
+        return motivation.act()
 
     def _build_covert(self) -> None:
         seeds = self._seeds(_N_WINDOWS * 2 + 1)
@@ -378,6 +421,9 @@ class NavigationAgent(BaseEstimator):
             value = getattr(self, name)
             if not is_int(value) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if self.covert_epochs > MAX_COVERT_EPOCHS:
+            raise ValueError(f"covert_epochs must be at most {MAX_COVERT_EPOCHS} (each is a pass of every frame "
+                             f"through the six window trees), got {self.covert_epochs!r}")
         for name in ("merge_threshold", "heading_merge_threshold", "heading_tolerance"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) or value < 0:
