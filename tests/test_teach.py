@@ -196,13 +196,13 @@ def test_uploads_become_frames_named_by_content_within_the_limits(tmp_path, monk
     assert c.post("/api/pathway/label", json={"frame": n, "window": 0, "label": "my thing"}).json()["classes"] == ["my thing"]
     before = state_files(tmp_path)
     refused = [
-        (b"this is not an image", {"Content-Type": "image/png"}, "not an image"),
-        (png((30, 30)), {"Content-Type": "text/html"}, "Content-Type"),
-        (b"", {"Content-Type": "image/png"}, "empty"),
+        (b"this is not an image", {"Content-Type": "image/png"}, 400, "not an image"),
+        (png((30, 30)), {"Content-Type": "text/html"}, 415, "Content-Type"),
+        (b"", {"Content-Type": "image/png"}, 400, "empty"),
     ]
-    for data, headers, words in refused:
+    for data, headers, status, words in refused:
         response = c.post("/api/pathway/upload", content=data, headers=headers)
-        assert response.status_code == 400 and words in response.json()["detail"], response.text
+        assert response.status_code == status and words in response.json()["detail"], response.text
     monkeypatch.setattr(teach_workspace, "MAX_UPLOAD_BYTES", 500)
     response = c.post("/api/pathway/upload", content=png((60, 60)), headers={"Content-Type": "image/png"})
     assert response.status_code == 400 and "bytes" in response.json()["detail"]

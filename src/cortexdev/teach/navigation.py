@@ -443,6 +443,13 @@ class NavigationWorkspace(Workspace):
         """Wait until the latest change is on disk; False if that took longer than ``timeout`` seconds."""
         return self._saver.flush(timeout)
 
+    def close(self) -> None:
+        """Stop a drive and wait for the latest change to reach the disk (the server calls it when it stops)."""
+        super().close()
+        if self.job is not None and self.job.thread is not None:
+            self.job.thread.join(timeout=10)
+        self.flush()
+
     def _save(self) -> None:
         with self._lock:
             self.save_model("agent", self.agent)

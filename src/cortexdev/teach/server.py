@@ -63,7 +63,7 @@ def create_app(state_dir, token: str | None = None, workspaces=("pathway", "navi
     from fastapi.exceptions import RequestValidationError
     from fastapi.responses import HTMLResponse, JSONResponse, Response
 
-    from cortexdev.teach.workspace import Busy, NotFound
+    from cortexdev.teach.workspace import Busy, NotAnImage, NotFound
 
     if token is not None and (not isinstance(token, str) or len(token) < 8):
         raise ValueError("token must be a string of at least 8 characters")
@@ -93,6 +93,10 @@ def create_app(state_dir, token: str | None = None, workspaces=("pathway", "navi
             response.set_cookie(TOKEN_COOKIE, token, httponly=True, samesite="strict")
         response.headers["Server-Timing"] = f"app;dur={1000 * (time.perf_counter() - start):.3f}"
         return response
+
+    @app.exception_handler(NotAnImage)
+    async def not_an_image(request: Request, error: NotAnImage):
+        return JSONResponse({"detail": str(error)}, status_code=415)
 
     @app.exception_handler(ValueError)
     async def bad_value(request: Request, error: ValueError):

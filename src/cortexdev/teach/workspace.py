@@ -34,7 +34,7 @@ from cortexdev import io as model_io
 from cortexdev._files import write_atomic
 
 __all__ = [
-    "Busy", "Cancelled", "Job", "NotFound", "Workspace", "decode_image", "encode_png", "read_upload",
+    "Busy", "Cancelled", "Job", "NotAnImage", "NotFound", "Workspace", "decode_image", "encode_png", "read_upload",
     "MAX_UPLOAD_BYTES", "MAX_UPLOAD_PIXELS", "UPLOAD_FORMATS",
 ]
 
@@ -50,6 +50,10 @@ _NAME = re.compile(r"^[a-z][a-z0-9_]{0,39}$")
 
 class Busy(RuntimeError):
     """The workspace is running a job (HTTP 409)."""
+
+
+class NotAnImage(ValueError):
+    """An upload that declares a Content-Type other than an image (HTTP 415)."""
 
 
 class NotFound(LookupError):
@@ -264,7 +268,7 @@ async def read_upload(request) -> bytes:
     limit = MAX_UPLOAD_BYTES
     kind = request.headers.get("content-type", "application/octet-stream").split(";")[0].strip().lower()
     if not (kind.startswith("image/") or kind == "application/octet-stream"):
-        raise ValueError(f"an upload must be an image (Content-Type image/...), got Content-Type {kind!r}")
+        raise NotAnImage(f"an upload must be an image (Content-Type image/...), got Content-Type {kind!r}")
     declared = request.headers.get("content-length")
     if declared is not None and declared.isdigit() and int(declared) > limit:
         raise ValueError(f"the upload is {declared} bytes; at most {limit} are accepted")
