@@ -46,6 +46,12 @@ CASES = [
     (["navigation", "table", "--recordings", "{tmp}/missing"], "--recordings"),
     (["navigation", "table", "--recordings", "{tmp}/texts"], "--recordings"),
     (["navigation", "drive", "--out", "{tmp}/a_file/under"], "--out"),
+    # unwritable even for root: the kernel's /proc takes no new folders
+    (["wwn", "--epochs", "1", "--out", "/proc/cortexdev-out"], "--out"),
+    (["pathway", "--out", "/proc/cortexdev-out/deeper"], "--out"),
+    (["teach", "--state", "/proc/cortexdev-state"], "--state"),
+    (["teach", "--token", "short"], "--token"),
+    (["teach", "--port", "0"], "--port"),
 ]
 
 

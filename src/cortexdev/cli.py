@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from types import SimpleNamespace
@@ -77,6 +78,14 @@ def _check_out(out: Path | None, option: str = "--out") -> None:
         _fail(option, f"{out} lies under {existing}, which is a file")
     if not os.access(existing, os.W_OK | os.X_OK):
         _fail(option, f"cannot write under {existing} (permission denied)")
+    # Permission bits do not tell everything (root passes os.access; /proc, a
+    # read-only mount or a full disk refuse anyway): make the folder and a file in it.
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out, prefix=".cortexdev-write-check-"):
+            pass
+    except OSError as error:
+        _fail(option, f"cannot write under {out} ({error.strerror or error})")
 
 
 def _check_objects(spec: str, option: str = "--objects") -> None:
@@ -155,15 +164,24 @@ def filters(
     _run(experiment, report, config, out)
 
 
-def _run_wwn(config, out: Path, title: str | None = None, variant_epochs: int = 0) -> None:
-    """The Where-What experiment, then each literal variant for ``variant_epochs`` epochs (0: none)."""
+def _run_wwn(config, out: Path, title: str | None = None, variant_epochs: int = 0, seeds: tuple = (),
+             workers: int | None = None, scheduler: str | None = None) -> None:
+    """The Where-What experiment (once per seed of ``seeds`` as sweep tasks, when given), then each literal
+    variant for ``variant_epochs`` epochs (0: none) at the first seed."""
+    from dataclasses import replace
+
     from cortexdev.experiments import wwn as experiment
     from cortexdev.experiments import wwn_report as report
 
     def variants(result, progress) -> None:
-        result.variants = experiment.run_variants(config, variant_epochs, progress)
+        result.variants = experiment.run_variants(result.config, variant_epochs, progress)
 
-    _run(experiment, report, config, out, title, then=variants if variant_epochs else None)
+    job = experiment
+    if seeds:
+        config = replace(config, seed=seeds[0])
+        job = SimpleNamespace(run=lambda config, progress: experiment.run_seeds(
+            config, list(seeds), out, progress, workers=workers, scheduler=scheduler, echo=_echo))
+    _run(job, report, config, out, title, then=variants if variant_epochs else None)
 
 
 # WhereWhatNetwork parameters that `wwn` and `wwn-validate` both take (None: the network's default).
@@ -185,10 +203,33 @@ _WORKERS = typer.Option(
 _SCHEDULER = typer.Option(None, help="Run the independent parts on the Dask cluster at this scheduler address (tcp://host:8786).")
 
 
+def _echo(line: str) -> None:
+    """A sweep's line (a task's, the dashboard's address) as it is: no rich markup read into brackets, no wrapping."""
+    console.print(line, markup=False, highlight=False, soft_wrap=True)
+
+
 def _check_sweep(workers: int | None, scheduler: str | None) -> None:
     """``--workers`` and ``--scheduler`` exclude each other; checked before the work."""
     if workers is not None and scheduler is not None:
         _fail("--scheduler", f"give --workers or --scheduler, not both (got --workers {workers} and --scheduler {scheduler})")
+
+
+def _seed_list(text: str, option: str = "--seeds") -> tuple[int, ...]:
+    """Comma-separated distinct non-negative integers (empty: none); a bad list stops the command before any work."""
+    try:
+        seeds = tuple(int(value) for value in text.split(",") if value.strip())
+    except ValueError:
+        _fail(option, f"expected comma-separated integers (e.g. 0,1,2), got {text!r}")
+    if len(set(seeds)) != len(seeds) or any(seed < 0 for seed in seeds):
+        _fail(option, f"expected distinct non-negative seeds, got {text!r}")
+    return seeds
+
+
+def _check_sweep_needs(workers: int | None, scheduler: str | None, parts: tuple, what: str) -> None:
+    """``--workers``/``--scheduler`` run ``parts``; refused (before any work) where there are none."""
+    _check_sweep(workers, scheduler)
+    if not parts and (workers is not None or scheduler is not None):
+        _fail("--workers" if workers is not None else "--scheduler", f"runs the tasks of {what}; give {what}")
 
 
 @app.command()
@@ -205,15 +246,25 @@ def wwn(
     type_gate: float = _TYPE_GATE,
     pp_feedback_gain: float = _PP_FEEDBACK_GAIN,
     seed: int = typer.Option(0, help="Random seed."),
+    seeds: str = typer.Option(
+        "", help="Comma-separated seeds (e.g. 0,1,2), in place of --seed: the job once per seed, as sweep tasks; "
+                 "mean ± std over seeds, the figures and network of the first; empty: --seed alone."),
+    workers: int = _WORKERS,
+    scheduler: str = _SCHEDULER,
 ) -> None:
-    """Where-What Network: attention and recognition in natural backgrounds (§5.8)."""
+    """Where-What Network: attention and recognition in natural backgrounds (§5.8).
+
+    With --seeds and --workers or --scheduler, each seed's run is a Dask task (docs/sweeps.md).
+    """
     from cortexdev.experiments.wwn import Config
 
+    chosen = _seed_list(seeds)
+    _check_sweep_needs(workers, scheduler, chosen, "--seeds")
     _check_out(out)
     _check_objects(objects)
     network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, network=network)
-    _run_wwn(config, out, variant_epochs=variants)
+    _run_wwn(config, out, variant_epochs=variants, seeds=chosen, workers=workers, scheduler=scheduler)
 
 
 def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain) -> dict:
@@ -258,7 +309,7 @@ def wwn_validate(
             _fail("--photographs", f"expected names among the training photographs {natural_image_names('train')}, "
                                    f"got {unknown or photographs!r}")
     with _progress_bar() as progress:
-        scores = validate(config, chosen, progress, workers=workers, scheduler=scheduler, echo=console.print)
+        scores = validate(config, chosen, progress, workers=workers, scheduler=scheduler, echo=_echo)
     _show(validation_summary(config, scores))
     if out is not None:
         console.print(f"wrote {write_validation(config, scores, out)}")
@@ -431,11 +482,22 @@ def navigation_collect(
     console.print(f"wrote the recordings to {out}")
 
 
-def _run_navigation(config, out: Path) -> None:
+def _run_navigation(config, out: Path, seeds: tuple = (), workers: int | None = None, scheduler: str | None = None) -> None:
+    """The navigation experiment (once per seed of ``seeds`` as sweep tasks, when given; its closed-loop tracks as
+    tasks with ``workers`` or ``scheduler``)."""
+    from dataclasses import replace
+
     from cortexdev.experiments import navigation as experiment
     from cortexdev.experiments import navigation_report as report
 
-    _run(experiment, report, config, out)
+    if seeds:
+        config = replace(config, seed=seeds[0])
+        job = SimpleNamespace(run=lambda config, progress: experiment.run_seeds(
+            config, list(seeds), out, progress, workers=workers, scheduler=scheduler, echo=_echo))
+    else:
+        job = SimpleNamespace(run=lambda config, progress: experiment.run(
+            config, progress, workers=workers, scheduler=scheduler, echo=_echo, out=out))
+    _run(job, report, config, out)
 
 
 _BOUNDARY_TYPES = typer.Option(
@@ -475,10 +537,22 @@ def navigation_table(
     heading_neighbors: int = _HEADING_NEIGHBORS,
     literal: bool = _LITERAL,
     seed: int = typer.Option(0, help="Seeds the tracks, the agents and the peers."),
+    seeds: str = typer.Option(
+        "", help="Comma-separated seeds (e.g. 0,1,2), in place of --seed: the table once per seed, as sweep tasks; "
+                 "mean ± std over seeds, the figures and agent of the first; empty: --seed alone."),
+    workers: int = _WORKERS,
+    scheduler: str = _SCHEDULER,
 ) -> None:
-    """Table 2.1: heading error of IHDR and LBIHDR agents beside ridge and CNN peers; Figs. 2.9-2.11."""
+    """Table 2.1: heading error of IHDR and LBIHDR agents beside ridge and CNN peers; Figs. 2.9-2.11.
+
+    With --workers or --scheduler, each seed of --seeds (or else each closed-loop track) is a Dask task (docs/sweeps.md).
+    """
     from cortexdev.experiments.navigation import Config
 
+    chosen = _seed_list(seeds)
+    _check_sweep_needs(workers, scheduler, chosen or ((drive_tracks,) if drive_tracks else ()),
+                       "--seeds or --drive-tracks")
+    _check_out(out)
     if recordings is not None:
         found = len(list(recordings.glob("track_*.npz"))) if recordings.is_dir() else 0
         if not recordings.is_dir():
@@ -489,7 +563,7 @@ def navigation_table(
                     recordings=None if recordings is None else str(recordings), n_drive_tracks=drive_tracks,
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
                                      heading_neighbors, literal))
-    _run_navigation(config, out)
+    _run_navigation(config, out, chosen, workers, scheduler)
 
 
 @navigation_app.command("drive")
@@ -507,16 +581,41 @@ def navigation_drive(
     heading_neighbors: int = _HEADING_NEIGHBORS,
     literal: bool = _LITERAL,
     seed: int = typer.Option(0, help="Seeds the tracks and the agent."),
+    workers: int = _WORKERS,
+    scheduler: str = _SCHEDULER,
 ) -> None:
-    """Closed loop: the agent trained on recorded tracks drives unseen ones, beside the teacher and the peers."""
+    """Closed loop: the agent trained on recorded tracks drives unseen ones, beside the teacher and the peers.
+
+    With --workers or --scheduler, each unseen track is a Dask task; each worker records and trains the drivers
+    itself, once (docs/sweeps.md).
+    """
     from cortexdev.experiments.navigation import Config
 
+    _check_sweep(workers, scheduler)
+    _check_out(out)
     config = Config(n_tracks=tracks, n_steps=steps, seed=seed, table=False, n_drive_tracks=drive_tracks,
                     drive_steps=drive_steps, cnn=cnn,
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
                                      heading_neighbors, literal))
-    _run_navigation(config, out)
+    _run_navigation(config, out, workers=workers, scheduler=scheduler)
 
+
+@app.command()
+def teach(
+    host: str = typer.Option("127.0.0.1", help="Address to serve on; any but the loopback one requires a token."),
+    port: int = typer.Option(8000, min=1, max=65535, help="Port to serve on."),
+    state: Path = typer.Option(Path("teach-state"), help="Folder holding each workspace's network and the labels given."),
+    token: str = typer.Option(None, help="Token every request must carry (generated and printed when --host is not loopback)."),
+) -> None:
+    """The teaching interface in the browser: label, reward, steer and watch the networks develop (§4.7.3, Fig. 2.12)."""
+    _check_out(state, "--state")
+    if token is not None and len(token) < 8:
+        _fail("--token", f"a token must have at least 8 characters, got {len(token)}")
+    try:
+        from cortexdev.teach import serve
+    except ImportError as error:
+        _fail("teach", f"the teaching interface needs FastAPI and uvicorn: pip install -e \".[teach]\" ({error})")
+    serve(host=host, port=port, state_dir=state, token=token, echo=console.print)
 
 if __name__ == "__main__":  # pragma: no cover
     app()

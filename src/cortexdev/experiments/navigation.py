@@ -31,22 +31,27 @@ figures, report.md and the command-line summaries are
 from __future__ import annotations
 
 import copy
+import functools
 import itertools
+import json
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from cortexdev import io
 from cortexdev.experiments.protocol import seconds_per_sample
 from cortexdev.experiments.summary import Progress, no_progress
+from cortexdev.experiments.sweep import run_tasks
 from cortexdev.navigation import convergence
 from cortexdev.navigation.agent import ATTEND_NEIGHBORS, BOUNDARY_TYPES, COVERT_EPOCHS, NavigationAgent
 from cortexdev.navigation.road import boundary_types
 
-__all__ = ["Config", "DISSERTATION", "PROTOCOLS", "LITERAL", "Result", "closed_loop", "run", "train_agents"]
+__all__ = ["Config", "DISSERTATION", "PROTOCOLS", "LITERAL", "Result", "closed_loop", "drive_track", "run", "run_seeds",
+           "table_seed", "train_agents", "unseen_tracks"]
 
 DISSERTATION = {
     "table_2_1": {
@@ -287,6 +292,11 @@ def closed_loop(agent, track_seeds, config: Config) -> dict:
                            "tiles_fraction": float(info["truth"]["tiles_visited"]) / tiles})
     finally:
         env.close()
+    return _drive_summary(drives)
+
+
+def _drive_summary(drives: list[dict]) -> dict:
+    """One driver's drives and their mean reward and visited tiles."""
     return {"mean_reward": float(np.mean([d["reward"] for d in drives])),
             "mean_tiles_fraction": float(np.mean([d["tiles_fraction"] for d in drives])), "drives": drives}
 
@@ -328,11 +338,88 @@ def _drive_peers(tracks: list[dict], unseen: list[int], config: Config, stage: C
     return rows
 
 
-def run(config: Config = Config(), progress: Progress | None = None) -> Result:
+@functools.lru_cache(maxsize=2)
+def _drivers(config_json: str) -> dict:
+    """Every closed-loop driver of the config (JSON of its fields), trained as :func:`run` trains them, once a process.
+
+    ``{"agent": ..., "teacher": None, "peers": {name: fitted peer or status row}, "frames": recorded frames,
+    "agent_literal": ...}`` (the literal agent only where :func:`train_agents` trains one).
+    """
+    config = Config(**json.loads(config_json))
+    tracks = _load(config, lambda description: None)
+    agents = train_agents(tracks, config)
+    views, paths, headings = (_stack(tracks, key) for key in ("view", "path", "heading"))
+    peers, rows = _peers(config)
+    rows.update({name: peer.fit(views, paths, headings) for name, peer in peers.items()})
+    drivers = {"agent": agents["LBIHDR"], "teacher": None, "peers": rows,
+               "frames": int(sum(len(t["heading"]) for t in tracks))}
+    if "LBIHDR" + LITERAL_SUFFIX in agents:
+        drivers["agent_literal"] = agents["LBIHDR" + LITERAL_SUFFIX]
+    return drivers
+
+
+def drive_track(config: Config, track_seed: int, agent_path: str | None = None) -> dict:
+    """One task of a closed-loop sweep: every driver on the unseen track ``track_seed``; each one's drive.
+
+    A pure function of its arguments: the drivers are recorded and trained
+    from ``config`` in the process that runs the task (once a process,
+    :func:`_drivers`), exactly as :func:`run` trains them in-process. With
+    ``agent_path``, the LBIHDR agent is also saved there (:mod:`cortexdev.io`).
+    Returns ``{"agent": drive, "teacher": drive, "peers": {name: drive or
+    status row}, "agent_literal": drive, "frames": recorded frames}``, a
+    drive as in :func:`closed_loop`.
+    """
+    drivers = _drivers(json.dumps(asdict(config), sort_keys=True))
+    if agent_path is not None:
+        io.save(drivers["agent"], agent_path)
+
+    def drive(driver) -> dict:
+        return closed_loop(driver, [track_seed], config)["drives"][0]
+
+    peers = {name: peer if isinstance(peer, dict) else drive(peer) for name, peer in drivers["peers"].items()}
+    return {"agent": drive(drivers["agent"]), "teacher": drive(None), "peers": peers, "frames": drivers["frames"],
+            **({"agent_literal": drive(drivers["agent_literal"])} if "agent_literal" in drivers else {})}
+
+
+def _closed_loop_metrics(per_track: list[dict]) -> dict:
+    """The drive tasks' results (one per track, in track order) as :func:`run`'s ``closed_loop`` entry."""
+    first = per_track[0]
+    peers = {name: row if "status" in row else _drive_summary([track["peers"][name] for track in per_track])
+             for name, row in first["peers"].items()}
+    metrics = {"agent": _drive_summary([track["agent"] for track in per_track]),
+               "teacher": _drive_summary([track["teacher"] for track in per_track]),
+               "peers": peers, "target_mean_reward": 700}
+    if "agent_literal" in first:
+        metrics["agent_literal"] = _drive_summary([track["agent_literal"] for track in per_track])
+    return metrics
+
+
+def _drive_line(drives: dict) -> str:
+    """A drive task's line: each driver's reward on the track."""
+    rewards = {"agent": drives["agent"], "teacher": drives["teacher"],
+               **{name: row for name, row in drives["peers"].items() if "reward" in row}}
+    return ", ".join(f"{name} {row['reward']:.0f}" for name, row in rewards.items())
+
+
+def unseen_tracks(config: Config) -> list[int]:
+    """The seeds of the closed loop's unseen tracks: children of ``config.seed`` after the recorded tracks'."""
+    children = np.random.SeedSequence(config.seed).spawn(config.n_tracks + config.n_drive_tracks)
+    return [int(child.generate_state(1)[0]) for child in children[config.n_tracks:]]
+
+
+def run(config: Config = Config(), progress: Progress | None = None, *, workers: int | None = None,
+        scheduler: str | None = None, echo: Callable[[str], None] = print, out=None) -> Result:
     """Record (or load) the tracks, fill Table 2.1 with its peers, the convergence runs and the closed loop.
 
     ``progress(done, None, description)`` is called as each stage starts, ``done`` the stages before it
     (see :mod:`cortexdev.experiments.summary`; the number of stages is not known up front).
+
+    With ``workers`` (a local Dask cluster) or ``scheduler`` (an existing one), each unseen track of
+    the closed loop is a task of :func:`cortexdev.experiments.sweep.run_tasks` (:func:`drive_track`:
+    each worker trains the drivers itself, once), with the same results (docs/sweeps.md). Where the
+    table is not computed (``config.table`` False), the first task also saves the agent to
+    ``out/agent.safetensors`` (``out`` must then be a folder the workers can write), which the client
+    loads for :attr:`Result.agent`; without ``out`` the result carries no agent.
     """
     progress, started = progress or no_progress, itertools.count()
 
@@ -342,8 +429,10 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
     if config.table and not 0 < config.n_test_tracks < config.n_tracks:
         raise ValueError(f"n_test_tracks must be in 1..n_tracks-1 = {config.n_tracks - 1}, got {config.n_test_tracks}")
     start = time.perf_counter()
-    tracks = _load(config, stage)
-    metrics: dict = {"config": asdict(config), "frames": int(sum(len(t["heading"]) for t in tracks)),
+    on_cluster = bool(config.n_drive_tracks) and (workers is not None or scheduler is not None)
+    # Drive tasks record the tracks themselves: the client records them only for the table.
+    tracks = _load(config, stage) if config.table or not on_cluster else None
+    metrics: dict = {"config": asdict(config), "frames": None if tracks is None else int(sum(len(t["heading"]) for t in tracks)),
                      "dissertation": DISSERTATION}
     held_out, agents, convergence_result = {}, None, None
     if config.table:
@@ -358,12 +447,25 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
         stage("convergence of Q-learning (Figs. 2.9-2.11)")
         convergence_result = convergence.run(convergence.Config(seed=config.seed))
         metrics["convergence"] = convergence_result.metrics
-    if config.n_drive_tracks:
+    if on_cluster:
+        unseen = unseen_tracks(config)
+        agent_path = None if agents is not None or out is None else Path(out) / "agent.safetensors"
+        if agent_path is not None:
+            agent_path.parent.mkdir(parents=True, exist_ok=True)
+        tasks = [{"config": config, "track_seed": seed, "agent_path": str(agent_path) if i == 0 and agent_path else None}
+                 for i, seed in enumerate(unseen)]
+        per_track = run_tasks(drive_track, tasks, workers=workers, scheduler=scheduler, progress=progress,
+                              description="closed loop", label=lambda task: f"track {task['track_seed']}",
+                              summarize=_drive_line, echo=echo)
+        metrics["closed_loop"] = _closed_loop_metrics(per_track)
+        metrics["frames"] = per_track[0]["frames"]
+        if agents is None and agent_path is not None:
+            agents = {"LBIHDR": io.load(agent_path)}
+    elif config.n_drive_tracks:
         if agents is None:
             stage("training the agent on every recorded frame")
             agents = train_agents(tracks, config)
-        children = np.random.SeedSequence(config.seed).spawn(config.n_tracks + config.n_drive_tracks)
-        unseen = [int(child.generate_state(1)[0]) for child in children[config.n_tracks:]]
+        unseen = unseen_tracks(config)
         stage(f"closed loop: agent on {len(unseen)} unseen tracks")
         agent_drive = closed_loop(agents["LBIHDR"], unseen, config)
         stage("closed loop: teacher on the same tracks")
@@ -374,3 +476,59 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
             metrics["closed_loop"]["agent_literal"] = closed_loop(agents["LBIHDR" + LITERAL_SUFFIX], unseen, config)
     metrics["seconds"] = time.perf_counter() - start
     return Result(config, metrics, None if agents is None else agents["LBIHDR"], held_out, convergence_result)
+
+
+def run_seeds(config: Config, seeds: list[int], out, progress: Progress | None = None, *, workers: int | None = None,
+              scheduler: str | None = None, echo: Callable[[str], None] = print) -> Result:
+    """:func:`run` once per seed (in place of ``config.seed``), each a task of
+    :func:`~cortexdev.experiments.sweep.run_tasks` (:func:`table_seed`).
+
+    Returns the first seed's run, as :func:`run` with that seed gives it (its
+    agent saved by the task to ``out/agent.safetensors`` and loaded; on an
+    existing cluster ``out`` must be a folder the workers can write), whose
+    metrics gain ``"seeds"``: per method and protocol of Table 2.1 the RMS
+    heading error of each seed and their mean and std (``numpy.std``).
+    """
+    seeds = [int(seed) for seed in seeds]
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct integers, at least one, got {seeds!r}")
+    if not config.table:
+        raise ValueError("seeds repeat Table 2.1: config.table must be True")
+    agent_path = Path(out) / "agent.safetensors"
+    agent_path.parent.mkdir(parents=True, exist_ok=True)
+    tasks = [{"config": config, "seed": seed, "agent_path": str(agent_path) if i == 0 else None}
+             for i, seed in enumerate(seeds)]
+    runs = run_tasks(table_seed, tasks, workers=workers, scheduler=scheduler, progress=progress,
+                     description="Table 2.1 per seed", label=lambda task: f"seed {task['seed']}",
+                     summarize=_table_line, echo=echo)
+    first = runs[0]
+    metrics = dict(first.metrics, seeds=_over_seeds(seeds, [r.metrics["table_2_1"] for r in runs]))
+    return replace(first, metrics=metrics, agent=io.load(agent_path))
+
+
+def table_seed(config: Config, seed: int, agent_path: str | None = None) -> Result:
+    """One task of :func:`run_seeds`: :func:`run` at ``seed``; its result without the agent, which is saved
+    to ``agent_path`` when given. A pure function of its arguments."""
+    result = run(replace(config, seed=seed))
+    if agent_path is not None:
+        io.save(result.agent, agent_path)
+    return replace(result, agent=None)
+
+
+def _over_seeds(seeds: list[int], tables: list[dict]) -> dict:
+    """Per method and protocol: each seed's RMS heading error (°) and their mean and std over seeds."""
+    methods = {}
+    for method, row in tables[0]["resubstitution"]["methods"].items():
+        if "rms_deg" not in row:
+            continue
+        methods[method] = {}
+        for protocol in PROTOCOLS:
+            values = [table[protocol]["methods"][method]["rms_deg"] for table in tables]
+            methods[method][protocol] = {"mean": float(np.mean(values)), "std": float(np.std(values)), "seeds": values}
+    return {"seeds": list(seeds), "rms_deg": methods}
+
+
+def _table_line(result: Result) -> str:
+    """A seed task's line: LBIHDR's and IHDR's RMS heading error on the held-out tracks."""
+    methods = result.metrics["table_2_1"]["held_out_tracks"]["methods"]
+    return ", ".join(f"{name} {methods[name]['rms_deg']:.2f}°" for name in HEADING_TREES) + " on held-out tracks"

@@ -132,6 +132,8 @@ def report(m: dict) -> str:
             "The dissertation's disjoint test is the 1-in-6 protocol. Its 4000 frames at 4 Hz from one "
             "vehicle and its heading labels are not comparable one to one with CarRacing's teacher heading; "
             "the held-out-tracks column is the honest generalisation test.", ""]
+    if "seeds" in m:
+        lines += _seeds_section(m["seeds"])
     if "convergence" in m:
         v = m["convergence"]
         lines += ["## Figs. 2.9-2.11: visits to converge\n",
@@ -155,6 +157,21 @@ def report(m: dict) -> str:
     return "\n".join(lines)
 
 
+def _mean_std(entry: dict) -> str:
+    return f"{entry['mean']:.2f} ± {entry['std']:.2f}"
+
+
+def _seeds_section(runs: dict) -> list[str]:
+    """Table 2.1 over seeds (``navigation table --seeds``): mean ± std (numpy.std) of each method's RMS error."""
+    lines = [f"## Table 2.1 over seeds {', '.join(map(str, runs['seeds']))}\n",
+             "Each seed seeds the recorded tracks, the agents and the peers; the table above is the first seed's. "
+             "Heading RMS error (°), mean ± std over seeds (population std).\n",
+             "| method | resubstitution | 1 in 6 held out | held-out tracks |", "|---|---|---|---|"]
+    for method, protocols in runs["rms_deg"].items():
+        lines.append(f"| {method} | " + " | ".join(_mean_std(protocols[p]) for p in PROTOCOLS) + " |")
+    return lines + [""]
+
+
 def summary(result: Result) -> Summary:
     """Table 2.1 (when computed) and the dissertation's figures under it; the closed loop's rewards (when driven)."""
     m = result.metrics
@@ -167,6 +184,10 @@ def summary(result: Result) -> Summary:
                 continue
             rows.append((method, *(f"{t[p]['methods'][method]['rms_deg']:.2f}" for p in PROTOCOLS),
                          f"{row['test_ms_per_frame']:.2f}"))
+        if "seeds" in m:
+            runs = m["seeds"]
+            rows += [(f"{method}, {len(runs['seeds'])} seeds (mean ± std)", *(_mean_std(protocols[p]) for p in PROTOCOLS), "")
+                     for method, protocols in runs["rms_deg"].items()]
         notes.append("dissertation: IHDR 0.252° / 1.165° / 22.4 ms; LBIHDR 0° / 0.683° / 12.8 ms")
     if "closed_loop" in m:
         cl = m["closed_loop"]

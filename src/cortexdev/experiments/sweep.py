@@ -27,6 +27,7 @@ and carries the results of those that succeeded.
 
 from __future__ import annotations
 
+import logging
 import traceback
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -76,6 +77,7 @@ def run_tasks(
     progress: Progress | None = None,
     description: str = "tasks",
     label: Callable[[Mapping[str, Any]], str] | None = None,
+    summarize: Callable[[Any], str] | None = None,
     echo: Callable[[str], None] = print,
     allowed_failures: int = 3,
 ) -> list:
@@ -95,11 +97,14 @@ def run_tasks(
     progress : callable, optional
         ``progress(done, total, description)`` (:mod:`cortexdev.experiments.summary`):
         0 when the sweep starts, then once per finished task, in the order they finish.
-    description, label
-        The progress stage's name, and each task's name in its line
-        (``"{description}: {label(task)} done"``; default: its index).
+    description, label, summarize
+        The progress stage's name, each task's name in its line (default:
+        its index) and what the line says of a task's result (default:
+        ``"done"``): ``"{description}: {label(task)}: {summarize(result)}"``,
+        or ``"...: failed: {error}"``.
     echo : callable
-        Where the local cluster's dashboard address is written.
+        Where each task's line is written, once, as the task finishes (in
+        the order they finish), and the local cluster's dashboard address.
     allowed_failures : int
         Worker deaths a task survives on the local cluster before it is
         reported as failed (``distributed.scheduler.allowed-failures``).
@@ -124,12 +129,15 @@ def run_tasks(
     else:
         outcomes = _on_dask(function, tasks, workers, scheduler, echo, allowed_failures)
     for done, (index, outcome) in enumerate(outcomes, start=1):
+        name = label(tasks[index]) if label is not None else f"task {index}"
         if isinstance(outcome, TaskFailure):
             failures.append(outcome)
+            line = f"{description}: {name}: failed: {outcome.error}"
         else:
             results[index] = outcome
-        name = label(tasks[index]) if label is not None else f"task {index}"
-        progress(done, len(tasks), f"{description}: {name} {'failed' if isinstance(outcome, TaskFailure) else 'done'}")
+            line = f"{description}: {name}: {summarize(outcome) if summarize is not None else 'done'}"
+        echo(line)
+        progress(done, len(tasks), line)
     if failures:
         raise SweepError(sorted(failures, key=lambda f: f.index), results)
     return results
@@ -156,6 +164,18 @@ def _in_process(function, tasks):
         yield index, outcome
 
 
+def _dashboard(cluster) -> str:
+    """The dashboard's address, and what its pages need when bokeh is missing (Dask then serves only that notice)."""
+    link = cluster.dashboard_link
+    if not link:
+        return "none"
+    try:
+        import bokeh  # noqa: F401
+    except ImportError:
+        return f"{link} (its pages need bokeh: pip install bokeh)"
+    return link
+
+
 def _on_dask(function, tasks, workers, scheduler, echo, allowed_failures):
     """Yield ``(index, result or TaskFailure)`` as the tasks finish on Dask."""
     import dask
@@ -165,9 +185,10 @@ def _on_dask(function, tasks, workers, scheduler, echo, allowed_failures):
     if workers is not None:
         # The scheduler reads allowed-failures when it is created.
         with dask.config.set({"distributed.scheduler.allowed-failures": allowed_failures}):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, env=BLAS_THREADS)
-        dashboard = cluster.dashboard_link or "none (install bokeh for it)"
-        echo(f"Dask local cluster: {workers} worker processes, one thread each; dashboard: {dashboard}")
+            # silence_logs: the nannies' warnings as the cluster closes (a worker slow to exit is killed) are noise.
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, env=BLAS_THREADS,
+                                   silence_logs=logging.ERROR)
+        echo(f"Dask local cluster: {workers} worker processes, one thread each; dashboard: {_dashboard(cluster)}")
     try:
         with Client(cluster if cluster is not None else scheduler) as client:
             # pure=False: equal tasks are still run (and rerun) as tasks of their own; no retries on

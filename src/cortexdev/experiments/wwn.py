@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from cortexdev import io
 from cortexdev.data import fashion_objects, natural_image_names, natural_images, paper_objects, where_what_stimuli
 from cortexdev.experiments.summary import Progress, no_progress
 from cortexdev.experiments.sweep import run_tasks
@@ -24,7 +25,8 @@ from cortexdev.experiments.wwn_report import report, write  # re-exported: calle
 from cortexdev.wwn import WhereWhatNetwork
 
 __all__ = [
-    "Config", "Result", "run", "run_variants", "validate", "validation_fold", "error_analysis", "load_objects",
+    "Config", "Result", "run", "run_seeds", "seed_run", "run_variants", "validate", "validation_fold", "error_analysis",
+    "load_objects",
     "report", "write", "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
@@ -286,6 +288,68 @@ def validation_fold(config: Config, photograph: str) -> dict:
     for _ in range(config.epochs):
         net.partial_fit(*where_what_stimuli(objects, others, masks=use_masks, rng=rng))
     return net.evaluate(*held_out)
+
+
+def run_seeds(
+    config: Config,
+    seeds: list[int],
+    out,
+    progress: Progress | None = None,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    echo: Callable[[str], None] = print,
+) -> Result:
+    """:func:`run` once per seed, each a task of :func:`~cortexdev.experiments.sweep.run_tasks` (:func:`seed_run`).
+
+    Each run trains and tests ``config`` with ``seed`` in place of
+    ``config.seed`` and saves its network to
+    ``out/seeds/network_seed{seed}.safetensors`` (so on an existing cluster
+    ``out`` must be a folder every worker can write and the client can read).
+    Returns the first seed's run, as :func:`run` with that seed gives it (its
+    network loaded from its file), whose metrics gain ``"seeds"``: each
+    seed's last-epoch scores and their mean and std (``numpy.std``) over
+    seeds, per attention mode.
+    """
+    seeds = [int(seed) for seed in seeds]
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct integers, at least one, got {seeds!r}")
+    folder = Path(out) / "seeds"
+    folder.mkdir(parents=True, exist_ok=True)
+    tasks = [{"config": config, "seed": seed, "network_path": str(folder / f"network_seed{seed}.safetensors")}
+             for seed in seeds]
+    runs = run_tasks(seed_run, tasks, workers=workers, scheduler=scheduler, progress=progress,
+                     description=f"Where-What Network, {config.epochs} epochs per seed", echo=echo,
+                     label=lambda task: f"seed {task['seed']}", summarize=_last_epoch_line)
+    metrics = dict(runs[0], seeds=over_seeds(seeds, [m["epochs"][-1] for m in runs]))
+    return Result(replace(config, seed=seeds[0]), io.load(tasks[0]["network_path"]), metrics["objects"], metrics)
+
+
+def seed_run(config: Config, seed: int, network_path: str) -> dict:
+    """One task of :func:`run_seeds`: :func:`run` at ``seed``, the network saved to ``network_path``; its metrics.
+
+    A pure function of its arguments (the file it writes depends on them alone).
+    """
+    result = run(replace(config, seed=seed))
+    io.save(result.network, network_path)
+    return result.metrics
+
+
+def over_seeds(seeds: list[int], last_epochs: list[dict]) -> dict:
+    """Each seed's last-epoch scores, and per mode and score their mean and std over seeds."""
+    modes = {mode: list(scores) for mode, scores in last_epochs[0].items() if isinstance(scores, dict)}
+    return {
+        "seeds": list(seeds),
+        "per_seed": last_epochs,
+        **{mode: {key: {"mean": float(np.mean([e[mode][key] for e in last_epochs])),
+                        "std": float(np.std([e[mode][key] for e in last_epochs]))} for key in keys}
+           for mode, keys in modes.items()},
+    }
+
+
+def _last_epoch_line(metrics: dict) -> str:
+    free = metrics["epochs"][-1]["free"]
+    return f"{free['recognition']:.1%} recognised, {free['position_error_px']:.2f} px"
 
 
 def run_variants(config: Config, epochs: int, progress: Progress | None = None) -> dict[str, dict]:

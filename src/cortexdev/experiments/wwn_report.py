@@ -108,6 +108,8 @@ def report(m: dict, variants: dict | None = None) -> str:
             f"{sum(e['train_seconds'] for e in m['epochs']):.1f} s, CNN {cnn['train_seconds']:.1f} s "
             "(one thread each). The CNN has no attention modes: it cannot be told where to look or what to find.",
         ]
+    if "seeds" in m:
+        lines += ["", *_seeds_section(m["seeds"], last["epoch"])]
     if variants:
         lines += [
             "",
@@ -136,6 +138,32 @@ def report(m: dict, variants: dict | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+_SEED_SCORES = (("free viewing: recognition", "free", "recognition", "%"),
+                ("free viewing: position error", "free", "position_error_px", "px"),
+                ("position given: recognition", "position_given", "recognition", "%"),
+                ("type given: position error", "type_given", "position_error_px", "px"))
+
+
+def _mean_std(entry: dict, unit: str) -> str:
+    if unit == "%":
+        return f"{entry['mean']:.1%} ± {entry['std']:.1%}"
+    return f"{entry['mean']:.2f} ± {entry['std']:.2f} px"
+
+
+def _seeds_section(runs: dict, epoch: int) -> list[str]:
+    """The same job at each seed (``wwn --seeds``): each seed's last epoch, and mean ± std (numpy.std) over seeds."""
+    lines = [f"## Over seeds ({', '.join(map(str, runs['seeds']))}), epoch {epoch}", "",
+             "Each seed seeds the network and the stimuli; the sections above are the first seed's run. "
+             "Mean ± std over seeds (population std).", "",
+             "| seed | " + " | ".join(name for name, *_ in _SEED_SCORES) + " |",
+             "|---" * (len(_SEED_SCORES) + 1) + "|"]
+    for seed, e in zip(runs["seeds"], runs["per_seed"]):
+        lines.append(f"| {seed} | " + " | ".join(
+            f"{e[mode][key]:.1%}" if unit == "%" else f"{e[mode][key]:.2f} px" for _, mode, key, unit in _SEED_SCORES) + " |")
+    lines.append("| mean ± std | " + " | ".join(_mean_std(runs[mode][key], unit) for _, mode, key, unit in _SEED_SCORES) + " |")
+    return lines
+
+
 def summary(result: Result) -> Summary:
     """The last epoch in the three attention modes beside the dissertation, the training speed, the CNN peer
     and the literal variants when they were run."""
@@ -148,6 +176,10 @@ def summary(result: Result) -> Summary:
         ("type given: position error", "—", f"{last['type_given']['position_error_px']:.2f} px"),
         ("training speed", "—", f"{m['train_iterations_per_second']:.0f} iterations/s"),
     ]
+    if "seeds" in m:
+        runs = m["seeds"]
+        rows += [(f"{name}, {len(runs['seeds'])} seeds", "—", _mean_std(runs[mode][key], unit))
+                 for name, mode, key, unit in _SEED_SCORES]
     cnn = m.get("baseline_cnn")
     if cnn:
         rows.append(("peer: two-head CNN, same stimuli", "—", f"{cnn['recognition']:.1%}, {cnn['position_error_px']:.2f} px"))
