@@ -52,6 +52,8 @@ CASES = [
     (["teach", "--state", "/proc/cortexdev-state"], "--state"),
     (["teach", "--token", "short"], "--token"),
     (["teach", "--port", "0"], "--port"),
+    (["teach", "--images", "{tmp}/texts"], "--images"),
+    (["teach", "--images", "{tmp}/missing"], "--images"),
 ]
 
 

@@ -75,7 +75,7 @@ def test_serve_generates_a_token_for_a_host_other_than_loopback(tmp_path, monkey
     uvicorn = pytest.importorskip("uvicorn")
     seen = {}
     monkeypatch.setattr(uvicorn, "run", lambda app, **kwargs: seen.update(app=app, **kwargs))
-    monkeypatch.setattr(server, "create_app", lambda state_dir, token=None: seen.update(token=token) or "app")
+    monkeypatch.setattr(server, "create_app", lambda state_dir, token=None, **kw: seen.update(token=token) or "app")
     lines = []
     server.serve(host="0.0.0.0", port=8123, state_dir=tmp_path, echo=lines.append)
     assert seen["host"] == "0.0.0.0" and seen["port"] == 8123 and len(seen["token"]) >= 24
@@ -348,3 +348,33 @@ def test_browser_label_two_windows_train_then_test_shows_the_taught_label(tmp_pa
     page.close()
     saved = json.loads((tmp_path / "pathway" / "teach.json").read_text())
     assert [e["label"] for e in saved["labels"]] == ["car", "tree"]
+
+
+def test_a_folder_of_the_teachers_images_is_stepped_through_in_name_order(tmp_path):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    for name, seed in (("b.png", 1), ("a.png", 0), ("c.png", 2)):
+        (folder / name).write_bytes(png((50 + 10 * seed, 70), seed=seed))
+    (folder / "notes.txt").write_text("not a frame")
+    (folder / "d.png").write_bytes(b"not a png")
+    options = {"pathway": {"images": folder}}
+    c = TestClient(create_app(tmp_path / "state", workspaces=("pathway",), options=options))
+    state = c.get("/api/pathway/state").json()
+    assert state["n_frames"] == 4 and state["n_scene_frames"] == 0 and "d.png" in state["notice"]
+    heights = [c.get(f"/api/pathway/frames/{i}").json()["height"] for i in range(3)]
+    assert heights == [50, 60, 70]  # a, b, c
+    c.post("/api/pathway/frames/1/windows", json={"box": [5, 45, 5, 60]})
+    assert c.post("/api/pathway/label", json={"frame": 1, "window": 0, "label": "mug"}).json()["classes"] == ["mug"]
+    again = TestClient(create_app(tmp_path / "state", workspaces=("pathway",), options=options))
+    assert [e["label"] for e in again.app.state.workspaces["pathway"].labels] == ["mug"]
+    (folder / "e.png").write_bytes(png((40, 40)))  # another folder: the labels of the old one no longer apply
+    other = TestClient(create_app(tmp_path / "state", workspaces=("pathway",), options=options))
+    workspace = other.app.state.workspaces["pathway"]
+    assert workspace.labels == [] and workspace.net is None
+    other.post("/api/pathway/frames/0/windows", json={"box": [5, 35, 5, 35]})
+    other.post("/api/pathway/label", json={"frame": 0, "window": 0, "label": "cup"})
+    workspace.checkpoint()  # a checkpoint of its own, not the old folder's network
+    restarted = TestClient(create_app(tmp_path / "state", workspaces=("pathway",), options=options))
+    assert restarted.app.state.workspaces["pathway"].net.classes_.tolist() == ["cup"]
+    with pytest.raises(ValueError, match="no images"):
+        create_app(tmp_path / "s2", workspaces=("pathway",), options={"pathway": {"images": tmp_path / "state"}})

@@ -606,6 +606,7 @@ def teach(
     port: int = typer.Option(8000, min=1, max=65535, help="Port to serve on."),
     state: Path = typer.Option(Path("teach-state"), help="Folder holding each workspace's network and the labels given."),
     token: str = typer.Option(None, help="Token every request must carry (generated and printed when --host is not loopback)."),
+    images: Path = typer.Option(None, help="A folder of your own images for the pathway workspace to step through, in file-name order (instead of the simulator's scenes)."),
 ) -> None:
     """The teaching interface in the browser: label, reward, steer and watch the networks develop (§4.7.3, Fig. 2.12)."""
     _check_out(state, "--state")
@@ -615,7 +616,14 @@ def teach(
         from cortexdev.teach import serve
     except ImportError as error:
         _fail("teach", f"the teaching interface needs FastAPI and uvicorn: pip install -e \".[teach]\" ({error})")
-    serve(host=host, port=port, state_dir=state, token=token, echo=console.print)
+    if images is not None:
+        from cortexdev.teach.pathway import _image_folder
+
+        try:
+            _image_folder(images)
+        except ValueError as error:
+            _fail("--images", str(error))
+    serve(host=host, port=port, state_dir=state, token=token, echo=console.print, images=images)
 
 if __name__ == "__main__":  # pragma: no cover
     app()

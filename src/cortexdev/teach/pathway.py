@@ -73,24 +73,29 @@ class Box(BaseModel):
 class PathwayWorkspace(Workspace):
     """The pathway workspace over ``state_dir/pathway``.
 
-    ``scenes``: the simulated frames to step through; ``network``: keyword
-    arguments of the :class:`~cortexdev.pathway.SensorimotorPathway` it
-    teaches (None: the defaults; ``cortexdev.pathway.LITERAL``: the
-    dissertation's 15×15 pathway with sparse coding).
+    ``scenes``: the simulated frames to step through; ``images``: a folder of
+    the teacher's own images to step through instead, in file-name order (the
+    teacher draws their windows); ``network``: keyword arguments of the
+    :class:`~cortexdev.pathway.SensorimotorPathway` it teaches (None: the
+    defaults; ``cortexdev.pathway.LITERAL``: the dissertation's 15×15
+    pathway with sparse coding). Uploads follow either.
     """
 
     name = "pathway"
 
-    def __init__(self, state_dir, scenes: SceneChoice = SceneChoice(), network: dict | None = None):
+    def __init__(self, state_dir, scenes: SceneChoice = SceneChoice(), network: dict | None = None, images=None):
         super().__init__(state_dir)
         self.scenes = scenes
         self.network = _network_params(network)
+        self.images = None if images is None else _image_folder(images)
+        source = asdict(scenes) if self.images is None else {"folder": [path.name for path in self.images]}
         saved = self.load_json("teach", {})
-        if saved.get("scenes", asdict(scenes)) != asdict(scenes):
-            saved = {}  # labels of other scenes do not apply to these frames
+        if saved.get("scenes", source) != source:
+            saved = {"generation": self._unused_generation()}  # labels of other frames do not apply to these
+        self.source = source
         if saved.get("network", self.network) != self.network:  # another network: the labels stay, it relearns them
             saved = {key: value for key, value in saved.items() if key not in ("log", "generation")}
-            saved["generation"] = int(self.load_json("teach", {}).get("generation", 0)) + 1
+            saved["generation"] = self._unused_generation()
         self.labels: list[dict] = list(saved.get("labels", []))
         self.uploads: list[dict] = list(saved.get("uploads", []))
         self.drawn: dict[str, list] = dict(saved.get("drawn", {}))
@@ -109,12 +114,24 @@ class PathwayWorkspace(Workspace):
     def frames(self) -> list[dict]:
         """Scene frames (with radar windows) then uploads (with drawn windows); built on first use."""
         if self._frames is None:
-            try:
-                frames = [dict(frame) for frame in _scene_frames(self.scenes)]
-                self.notice = None
-            except FileNotFoundError as error:  # the simulator draws Fashion-MNIST objects
-                frames = []
-                self.notice = f"no simulated scenes ({error}); upload your own images instead"
+            if self.images is not None:
+                frames, skipped = [], []
+                for i, path in enumerate(self.images):
+                    try:
+                        frames.append(_folder_frame(path, i))
+                    except ValueError as error:  # one bad file does not stop the others
+                        skipped.append(str(error))
+                        frames.append({"source": "folder", "image": np.full((8, 8), 128, np.uint8), "boxes": [],
+                                       "truth": [], "sequence": i, "t": 0, "file": path.name})
+                self.notice = f"{len(skipped)} images could not be read (shown grey): {'; '.join(skipped)[:300]}" \
+                    if skipped else None
+            else:
+                try:
+                    frames = [dict(frame) for frame in _scene_frames(self.scenes)]
+                    self.notice = None
+                except FileNotFoundError as error:  # the simulator draws Fashion-MNIST objects
+                    frames = []
+                    self.notice = f"no simulated scenes ({error}); upload your own images instead"
             for upload in self.uploads:
                 image = decode_image((self.dir / "uploads" / upload["file"]).read_bytes())
                 frames.append({"source": "upload", "image": _to_uint8(image), "boxes": [], "truth": [],
@@ -296,7 +313,7 @@ class PathwayWorkspace(Workspace):
     # most the step in flight, and a step costs no multi-MB write.
 
     def _save(self) -> None:
-        self.save_json("teach", {"scenes": asdict(self.scenes), "labels": self.labels, "uploads": self.uploads,
+        self.save_json("teach", {"scenes": self.source, "labels": self.labels, "uploads": self.uploads,
                                  "drawn": self.drawn, "seen": self.seen, "generation": self.generation,
                                  "network": self.network,
                                  "log": self.log})
@@ -308,6 +325,12 @@ class PathwayWorkspace(Workspace):
             if tail.isdigit():
                 found[int(tail)] = path
         return found
+
+    def _unused_generation(self) -> int:
+        """A generation no checkpoint on disk belongs to (after the frames or the network changed)."""
+        used = [int(p.name[5:].split("_")[0]) for p in self.dir.glob("net_g*_*.safetensors")
+                if p.name[5:].split("_")[0].isdigit()]
+        return max(used, default=-1) + 1
 
     def checkpoint(self) -> None:
         """Save the network now (as ``net_g<generation>_<entries learned>``) and drop older checkpoints.
@@ -448,6 +471,39 @@ def _network_params(network) -> dict:
     json.dumps(params)  # TypeError if a value cannot be saved with the labels
     SensorimotorPathway(**network)  # TypeError on an unknown argument
     return params
+
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff", ".webp")
+"""Files of an ``images`` folder that are frames (others are left alone)."""
+MAX_FOLDER_IMAGES = 5000
+
+
+def _image_folder(folder) -> list[Path]:
+    """The image files of ``folder`` in name order; ValueError if it is not a folder or holds none."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ValueError(f"images must be a folder of images, got {folder} (not a folder)")
+    paths = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+    if not paths:
+        raise ValueError(f"the folder {folder} holds no images ({', '.join(IMAGE_SUFFIXES)})")
+    if len(paths) > MAX_FOLDER_IMAGES:
+        raise ValueError(f"the folder {folder} holds {len(paths)} images; at most {MAX_FOLDER_IMAGES} are taken")
+    return paths
+
+
+def _folder_frame(path: Path, index: int) -> dict:
+    """One image of the folder as a frame: grey, at most MAX_FRAME_SIDE pixels, decoded within the upload limits."""
+    from skimage.transform import rescale
+
+    try:
+        image = decode_image(path.read_bytes())
+    except ValueError as error:
+        raise ValueError(f"{path.name}: {error}") from None
+    side = max(image.shape)
+    if side > MAX_FRAME_SIDE:
+        image = np.clip(rescale(image, MAX_FRAME_SIDE / side, anti_aliasing=True), 0.0, 1.0)
+    return {"source": "folder", "image": _to_uint8(image), "boxes": [], "truth": [], "sequence": index, "t": 0,
+            "file": path.name}
 
 
 @functools.lru_cache(maxsize=4)

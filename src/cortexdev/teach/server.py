@@ -169,13 +169,18 @@ def _given_token(request) -> str | None:
 
 
 def serve(host: str = "127.0.0.1", port: int = 8000, state_dir="teach-state", token: str | None = None,
-          echo=print) -> None:
-    """Run the application with uvicorn until interrupted. Any host but the loopback one gets a token."""
+          echo=print, images=None) -> None:
+    """Run the application with uvicorn until interrupted. Any host but the loopback one gets a token.
+
+    ``images``: a folder of the teacher's own images for the pathway workspace
+    to step through instead of the simulator's scenes.
+    """
     import uvicorn
 
     if host not in LOOPBACK and token is None:
         token = secrets.token_urlsafe(24)
-    app = create_app(state_dir, token=token)
+    options = {} if images is None else {"options": {"pathway": {"images": images}}}
+    app = create_app(state_dir, token=token, **options)
     shown = f"[{host}]" if ":" in host else host
     address = f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
     echo(f"cortexdev teach: state in {Path(state_dir).resolve()}; open {address}")
