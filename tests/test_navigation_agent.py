@@ -97,6 +97,7 @@ def test_boundary_types_of_other_range_counts(tracks):
         five.set_params(n_types=10).learn_covert(train["view"][:2], train["boundary_type"][:2])
 
 
+@pytest.mark.slow  # 30-40 s; the default run keeps the end-to-end table and drive
 def test_heading_error_decreases_with_training(tracks):
     frames = {key: np.concatenate([t[key] for t in tracks]) for key in ("view", "path", "boundary_type", "heading")}
     held = np.arange(len(frames["heading"])) % 6 == 5
@@ -110,6 +111,7 @@ def test_heading_error_decreases_with_training(tracks):
     assert errors[-1] < np.degrees(frames["heading"][held].std()), errors  # better than the mean heading
 
 
+@pytest.mark.slow  # 30-40 s; the default run keeps the end-to-end table and drive
 def test_lbihdr_and_ihdr_heading_trees_share_the_covert_level(tracks):
     config = experiment.Config(n_tracks=2, n_test_tracks=1)
     train, test = experiment._split(tracks, "one_in_six", config)
@@ -235,6 +237,7 @@ def test_heading_neighbors_reach_the_heading_tree(tracks):
         _fit(train, heading_neighbors=0)
 
 
+@pytest.mark.slow  # 30-40 s; the default run keeps the end-to-end table and drive
 def test_attend_neighbors_average_the_nearest_states_types(tracks):
     """attend_neighbors = k: each window reads the mean largest-Q type of its k nearest states."""
     from cortexdev.navigation.agent import _window_inputs
@@ -291,3 +294,20 @@ def test_default_table_orders_the_trees_and_beats_the_linear_peer_on_held_out_tr
     held_out = table["held_out_tracks"]["methods"]
     assert held_out["LBIHDR"]["rms_deg"] < held_out["linear (ridge)"]["rms_deg"], held_out
     assert result.metrics["convergence"]["speedup"] >= 3
+
+
+def test_locate_and_attend_read_the_neighbours_kneighbors_finds(agent, tracks):
+    """The behaviour reads each window tree by neighbor_ids (the bytes of the windows); kneighbors gives the same states."""
+    from cortexdev.navigation.agent import _window_inputs
+
+    views = tracks[1]["view"][:40]
+    windows = _window_inputs(views)
+    located, attended = np.empty((len(views), 6)), np.empty((len(views), 6), dtype=np.int64)
+    for i, (tree, motivation) in enumerate(zip(agent.windows_, agent.motivation_)):
+        for t in range(len(views)):
+            ids = tree.kneighbors(windows[t:t + 1, i], n_neighbors=agent.attend_neighbors, return_distance=False)[0]
+            located[t, i] = motivation.predict(ids).mean()
+            nearest = tree.kneighbors(windows[t:t + 1, i], n_neighbors=1, return_distance=False)[0]
+            attended[t, i] = motivation.predict(nearest)[0]
+    np.testing.assert_array_equal(np.concatenate([agent.locate(views[t:t + 1]) for t in range(len(views))]), located)
+    np.testing.assert_array_equal(np.concatenate([agent.attend(views[t:t + 1]) for t in range(len(views))]), attended)

@@ -79,11 +79,18 @@ def _check_out(out: Path | None, option: str = "--out") -> None:
     if not os.access(existing, os.W_OK | os.X_OK):
         _fail(option, f"cannot write under {existing} (permission denied)")
     # Permission bits do not tell everything (root passes os.access; /proc, a
-    # read-only mount or a full disk refuse anyway): make the folder and a file in it.
+    # read-only mount or a full disk refuse anyway): make the folder and a file
+    # in it, then remove what was made, so a command refused later leaves nothing.
+    made = [out, *out.parents[: len(out.parents) - len(existing.parents) - 1]] if not out.exists() else []
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=out, prefix=".cortexdev-write-check-"):
-            pass
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=out, prefix=".cortexdev-write-check-"):
+                pass
+        finally:
+            for folder in made:
+                if folder.is_dir():
+                    folder.rmdir()
     except OSError as error:
         _fail(option, f"cannot write under {out} ({error.strerror or error})")
 
