@@ -304,3 +304,97 @@ def test_a_huge_beam_is_the_whole_tree_and_allocates_nothing_more():
     assert len(huge.tree_.nodes_) > 3  # a tree with levels, so the beam matters
     for a, b in zip(huge.kneighbors(X[:50], n_neighbors=4), full.kneighbors(X[:50], n_neighbors=4)):
         np.testing.assert_array_equal(a, b)
+
+
+def _byte_images(n, d=300, seed=0):
+    """Images as the trees get them: bytes / 255, from a few smooth templates with noise (so that leaves grow)."""
+    rng = np.random.default_rng(seed)
+    templates = rng.integers(0, 256, (4, d))
+    labels = rng.integers(4, size=n)
+    pixels = np.clip(templates[labels] + rng.integers(-30, 31, (n, d)), 0, 255).astype(np.uint8)
+    return pixels / 255.0, labels
+
+
+@pytest.mark.parametrize("cls", ESTIMATORS)
+@pytest.mark.parametrize("n_active", [1, 3])
+def test_a_single_sample_search_is_the_batch_search_bit_for_bit(cls, n_active):
+    """search() of one row takes its own path; it must give the batch path's distances, ids and outputs exactly."""
+    X, y = _byte_images(700)
+    Xq, _ = _byte_images(40, seed=1)
+    model = cls(capacity=60, n_active=n_active, merge_threshold=1e-3, random_state=0).fit(X, y)
+    tree = model.tree_
+    assert model.depth_ >= 1
+    for k in (1, 7, 40, 200, model.n_prototypes_):  # the last two: short samples, searched over every leaf
+        for x in Xq:
+            x = x[None]
+            sqnorms = np.einsum("ij,ij->i", x, x)
+            one = tree._search_one(x, sqnorms, k, n_active)
+            many = tree._search_many(x, sqnorms, k, n_active)
+            for a, b in zip(one, many):
+                assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("cls", ESTIMATORS)
+def test_neighbor_ids_are_the_sets_of_kneighbors(cls):
+    """On bytes (found from the bytes) and on other data (from search), single rows and batches."""
+    X, y = _byte_images(700)
+    Xq, _ = _byte_images(60, seed=1)
+    for n_active in (1, 3):
+        model = cls(capacity=60, n_active=n_active, merge_threshold=1e-3, random_state=0).fit(X, y)
+        for queries in (Xq, Xq + 1e-3):  # the second are not bytes: search decides
+            for k in (1, 5, 40, model.n_prototypes_):
+                expected = np.sort(model.kneighbors(queries, n_neighbors=k, return_distance=False), axis=1)
+                np.testing.assert_array_equal(model.neighbor_ids(queries, k), expected)
+                for i in range(0, len(queries), 7):
+                    one = np.sort(model.kneighbors(queries[i:i + 1], n_neighbors=k, return_distance=False), axis=1)
+                    np.testing.assert_array_equal(model.neighbor_ids(queries[i:i + 1], k), one)
+    with pytest.raises(ValueError, match="exceeds"):
+        model.neighbor_ids(Xq, model.n_prototypes_ + 1)
+    with pytest.raises(ValueError):
+        model.neighbor_ids(Xq[:, :10], 1)
+
+
+def test_neighbor_ids_leave_exact_ties_to_search():
+    """Two prototypes at the same integer distance compete for the last place: search's float64 choice stands."""
+    d = 64
+    X = np.zeros((6, d))
+    X[1, 0] = X[2, 1] = X[3, 2] = 10 / 255  # three at squared distance 100 (in bytes) from the zero query
+    X[4, :] = X[5, :] = 1.0
+    model = LBIHDRClassifier(capacity=100).fit(X, np.arange(6) % 2)
+    for k in (1, 2, 3, 4):
+        expected = np.sort(model.kneighbors(np.zeros((1, d)), n_neighbors=k, return_distance=False), axis=1)
+        np.testing.assert_array_equal(model.neighbor_ids(np.zeros((1, d)), k), expected)
+
+
+@pytest.mark.parametrize("cls", [LBIHDRClassifier, IHDRRegressor])
+def test_byte_copies_follow_learning(cls):
+    """The leaves' byte copies are updated by adds, merges (also of samples that are not bytes) and spawns."""
+    X, y = _byte_images(500)
+    Xq, _ = _byte_images(30, seed=1)
+    model = cls(capacity=60, merge_threshold=0.2, random_state=0)
+    for start in range(0, len(X), 50):
+        model.partial_fit(X[start:start + 50], y[start:start + 50])
+        expected = np.sort(model.kneighbors(Xq, n_neighbors=5, return_distance=False), axis=1)
+        np.testing.assert_array_equal(model.neighbor_ids(Xq, 5), expected)
+        for node in model.tree_.nodes_:
+            if node.is_leaf and node.size_ and node.byte_prototypes() is not None:
+                np.testing.assert_array_equal(node.byte_prototypes() / 255.0, node.x_[:node.size_])
+    model.partial_fit(X[:5] + 0.01, y[:5])  # merged into byte prototypes, which stop being bytes
+    assert any(node.is_leaf and node.size_ and node.byte_prototypes() is None for node in model.tree_.nodes_)
+    expected = np.sort(model.kneighbors(X[:20], n_neighbors=3, return_distance=False), axis=1)
+    np.testing.assert_array_equal(model.neighbor_ids(X[:20], 3), expected)
+
+
+def test_squared_distances_of_bytes_are_exact():
+    from cortexdev.tree.pixels import as_bytes, squared_distances
+
+    rng = np.random.default_rng(0)
+    for d in (1, 255, 256, 4800, 9999):
+        prototypes = rng.integers(0, 256, (7, d)).astype(np.uint8)
+        prototypes[0], query = 255, np.zeros(d, np.uint8)  # the largest terms
+        expected = ((prototypes.astype(np.int64) - query) ** 2).sum(axis=1)
+        got = squared_distances(prototypes, query.astype(np.float32), np.empty(7, np.int64))
+        np.testing.assert_array_equal(got, expected)
+    b, exact = as_bytes(np.array([[0.0, 1.0, 128 / 255], [0.5, 0.0, 1.0], [np.nextafter(1 / 255, 1), 0, 0]]))
+    np.testing.assert_array_equal(b[0], [0, 255, 128])
+    np.testing.assert_array_equal(exact, [True, False, False])

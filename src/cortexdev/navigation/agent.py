@@ -339,7 +339,7 @@ class NavigationAgent(BaseEstimator):
         windows = _window_inputs(views)
         actions = np.empty((len(views), _N_WINDOWS), dtype=np.int64)
         for i, (tree, motivation) in enumerate(zip(self.windows_, self.motivation_)):
-            ids = tree.kneighbors(windows[:, i], n_neighbors=1, return_distance=False)
+            ids = tree.neighbor_ids(windows[:, i], n_neighbors=1)
             actions[:, i] = motivation.predict(ids[:, 0])
         return actions
 
@@ -358,7 +358,7 @@ class NavigationAgent(BaseEstimator):
         located = np.empty((len(views), _N_WINDOWS))
         for i, (tree, motivation) in enumerate(zip(self.windows_, self.motivation_)):
             k = min(self.attend_neighbors, tree.n_prototypes_)
-            ids = tree.kneighbors(windows[:, i], n_neighbors=k, return_distance=False)
+            ids = tree.neighbor_ids(windows[:, i], n_neighbors=k)  # a set: the mean of integers does not see the order
             located[:, i] = motivation.predict(ids.ravel()).reshape(ids.shape).mean(axis=1)
         return located
 

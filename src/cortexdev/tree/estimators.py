@@ -132,8 +132,13 @@ class _HDRBase(BaseEstimator):
             return check_finite_scale("X", X)
         return check_finite_scale("X", validate_data(self, X, reset=False, dtype=np.float64))
 
+    def _check_fitted(self) -> None:
+        """:func:`check_is_fitted`, which costs a single-sample query more than its search, asked only when unfitted."""
+        if "tree_" not in vars(self):
+            check_is_fitted(self)
+
     def _search(self, X, n_neighbors):
-        check_is_fitted(self)
+        self._check_fitted()
         X = self._checked(X)
         return self.tree_.search(X, min(n_neighbors, self.n_prototypes_), self.n_active)
 
@@ -155,13 +160,28 @@ class _HDRBase(BaseEstimator):
             Stable prototype ids: a prototype keeps its id when samples are
             averaged into it and when it is redistributed to a child.
         """
-        check_is_fitted(self)
+        distances, ids, _ = self._search(X, self._neighbor_count(n_neighbors))
+        return (distances, ids) if return_distance else ids
+
+    def neighbor_ids(self, X, n_neighbors=None) -> np.ndarray:
+        """The ids of :meth:`kneighbors` as sets: each row sorted by id, not by distance, (n_samples, n_neighbors) int64.
+
+        The same prototypes as ``kneighbors(X, n_neighbors, return_distance=False)``;
+        where X and the prototypes are 8-bit images scaled to [0, 1]
+        (values ``b / 255``), found from their bytes at an eighth of the
+        memory traffic (:meth:`HDRTree.neighbor_ids <cortexdev.tree.tree.HDRTree.neighbor_ids>`).
+        """
+        n_neighbors = self._neighbor_count(n_neighbors)
+        return self.tree_.neighbor_ids(self._checked(X), n_neighbors, self.n_active)
+
+    def _neighbor_count(self, n_neighbors) -> int:
+        """``n_neighbors`` (None: the parameter) of a query of the fitted model, checked."""
+        self._check_fitted()
         n_neighbors = self.n_neighbors if n_neighbors is None else n_neighbors
         _check_count("n_neighbors", n_neighbors)
         if n_neighbors > self.n_prototypes_:
             raise ValueError(f"n_neighbors={n_neighbors} exceeds the {self.n_prototypes_} prototypes kept")
-        distances, ids, _ = self._search(X, n_neighbors)
-        return (distances, ids) if return_distance else ids
+        return n_neighbors
 
     def _check_state(self) -> None:
         """ValueError/TypeError unless the parameters are valid and the fitted state fits the tree (:func:`cortexdev.io.load`).

@@ -40,6 +40,7 @@ import numpy as np
 from cortexdev._checks import check_int, check_learner
 from cortexdev.io import register
 from cortexdev.tree.node import Node
+from cortexdev.tree.pixels import MAX_FEATURES, as_bytes, squared_distances
 from cortexdev.tree.router import Router
 from cortexdev.tree.statistics import NodeStatistics, assign_y_clusters, check_tree_params
 
@@ -318,6 +319,11 @@ class HDRTree:
         """
         sqnorms = np.einsum("ij,ij->i", X, X)
         n_active = min(int(n_active), len(self.nodes_))  # a beam cannot hold more leaves than the tree has
+        search = self._search_one if len(X) == 1 else self._search_many
+        return search(X, sqnorms, n_neighbors, n_active)
+
+    def _search_many(self, X, sqnorms, n_neighbors, n_active):
+        """:meth:`search` of a batch: every sample's candidates grouped by leaf, one matrix product a leaf."""
         leaves = self.router.route(X, n_active).ravel()
         reached = leaves >= 0
         samples = np.repeat(np.arange(len(X)), n_active)[reached]
@@ -334,6 +340,88 @@ class HDRTree:
         shape = (len(X), n_neighbors)
         distances = np.sqrt(np.maximum(squared[keep], 0.0)).reshape(shape)
         return distances, ids[keep].reshape(shape), outputs[keep].reshape(*shape, self.n_outputs)
+
+    def neighbor_ids(self, X: np.ndarray, n_neighbors: int = 1, n_active: int = 1) -> np.ndarray:
+        """The ids that :meth:`search` returns for each row of X, each row sorted by id, (n, n_neighbors) int64.
+
+        Where a row of X and every prototype it is compared with are 8-bit
+        values ``b / 255.0`` (images), the set is found on the bytes, by
+        integer distances (:mod:`cortexdev.tree.pixels`: the same set, read
+        from an eighth of the memory); where they are not, or where two
+        prototypes tie exactly for the last place, from :meth:`search` on the
+        whole of X. The leaves searched are search's.
+        """
+        n_active = min(int(n_active), len(self.nodes_))
+        ids = np.empty((len(X), n_neighbors), dtype=np.int64)
+        undecided = []
+        if self.n_features <= MAX_FEATURES and n_neighbors >= 1:
+            queries, exact = as_bytes(X)
+            leaves = self.router.route(X, n_active)
+            for s in range(len(X)):
+                found = self._byte_ids(queries[s].astype(np.float32), leaves[s], n_neighbors) if exact[s] else None
+                if found is None:
+                    undecided.append(s)
+                else:
+                    ids[s] = found
+        else:
+            undecided = list(range(len(X)))
+        if undecided:
+            ids[undecided] = np.sort(self.search(X, n_neighbors, n_active)[1][undecided], axis=1)
+        return ids
+
+    def _byte_ids(self, query: np.ndarray, leaves: np.ndarray, n_neighbors: int) -> np.ndarray | None:
+        """:meth:`neighbor_ids` of one byte query reaching ``leaves`` (-1 padded), or None where bytes cannot decide."""
+        leaves = leaves[leaves >= 0]
+        if sum(self.nodes_[j].size_ for j in leaves) < n_neighbors:  # search's rule for a short sample
+            leaves = np.flatnonzero(self.router.is_leaf[: len(self.nodes_)])
+        distances, ids = [], []
+        for j in leaves:
+            leaf = self.nodes_[j]
+            prototypes = leaf.byte_prototypes()
+            if prototypes is None:
+                return None
+            distances.append(squared_distances(prototypes, query, np.empty(len(prototypes), dtype=np.int64)))
+            ids.append(leaf.ids_[: leaf.size_])
+        distances, ids = np.concatenate(distances), np.concatenate(ids)
+        if len(distances) > n_neighbors:
+            order = np.argpartition(distances, n_neighbors)
+            if distances[order[:n_neighbors]].max() == distances[order[n_neighbors]]:
+                return None
+            ids = ids[order[:n_neighbors]]
+        return np.sort(ids)
+
+    def _search_one(self, X, sqnorms, n_neighbors, n_active):
+        """:meth:`_search_many` of one sample (X is (1, d)), bit for bit, with a few numpy calls per leaf.
+
+        The per-leaf arithmetic is :meth:`_candidates`' (the same BLAS call on
+        the same shapes, the same partial selection), so the distances and the
+        choice among equal ones are the batch path's; what goes is the
+        grouping and ranking machinery that one sample does not need, and the
+        second pass over a short sample's own leaves.
+        """
+        reached = np.sort(self.router.route(X, n_active)[0])
+        parts = {int(j): self._leaf_candidates(X, sqnorms, int(j), n_neighbors) for j in reached[reached >= 0]}
+        if sum(len(part[0]) for part in parts.values()) < n_neighbors:
+            every = np.flatnonzero(self.router.is_leaf[: len(self.nodes_)])
+            parts = {j: parts[j] if j in parts else self._leaf_candidates(X, sqnorms, j, n_neighbors)
+                     for j in every.tolist()}
+        squared, ids, outputs = (np.concatenate(column) for column in zip(*parts.values()))
+        keep = np.lexsort((ids, squared))[:n_neighbors]
+        distances = np.sqrt(np.maximum(squared[keep], 0.0))[None]
+        return distances, ids[keep][None], outputs[keep][None]
+
+    def _leaf_candidates(self, X, sqnorms, index, n_neighbors):
+        """(squared distance, id, y^) of the ``n_neighbors`` nearest prototypes of leaf ``index`` to X (1, d)."""
+        leaf = self.nodes_[index]
+        size = leaf.size_
+        squared = leaf.sqnorms_[:size] - 2.0 * (X @ leaf.x_[:size].T)
+        if n_neighbors < size:
+            rows = np.argpartition(squared, n_neighbors - 1, axis=1)[0, :n_neighbors]
+            squared = squared[0, rows]
+        else:
+            rows = slice(0, size)
+            squared = squared[0]
+        return squared + sqnorms[0], leaf.ids_[rows], leaf.y_[rows]
 
 
 def _rank_within(sorted_groups: np.ndarray) -> np.ndarray:
