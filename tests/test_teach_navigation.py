@@ -153,8 +153,7 @@ def test_the_agent_and_the_teachers_record_survive_a_restart(tmp_path):
     client.post(f"{API}/heading", json={"x": 70.0, "y": 20.0})
     before = _workspace(client).agent
     state = client.get(f"{API}/state").json()
-    assert _workspace(client).flush()
-
+    # no flush and no close: as if the server were killed right after answering, the files hold every step
     again = _client(tmp_path)
     restored = again.get(f"{API}/state").json()
     assert restored["track_seed"] == 3 and restored["totals"] == {"rewards": 1, "punishments": 1, "headings": 1}

@@ -33,14 +33,13 @@ Here, on :class:`~cortexdev.navigation.env.RoadEnv`:
 - *state*: the agent (``agent.safetensors``, :func:`cortexdev.io.save`) and the
   teacher's record (``teach.json``: track seed, the verdicts and headings
   given) are saved atomically and reloaded on the next start; the track
-  itself restarts at its first frame. Saving the agent takes longer than a
-  teach step (its trees keep every window as a 4800-pixel prototype) and
-  grows with it, so it is written behind: each change asks a thread of the
+  itself restarts at its first frame. Each change asks a thread of the
   workspace's to save, which does so holding the workspace's lock (a
-  consistent agent and record) after the response has gone; changes made
-  during a save are saved together by the next one. A killed server loses
-  the changes of the save in flight and those after it; :meth:`NavigationWorkspace.flush`
-  waits for the disk to hold the latest.
+  consistent agent and record); changes made during a save are saved
+  together by the next one, and a request that changed the state is answered
+  once its change is on disk (:meth:`NavigationWorkspace.flush`), so a killed
+  server loses at most the step in flight. A drive is saved when it ends:
+  a server killed during a drive loses what the drive learned.
 """
 
 from __future__ import annotations
@@ -474,27 +473,37 @@ class NavigationWorkspace(Workspace):
         @router.post("/track")
         def track(body: Track):
             with self.access():
-                return self.new_track(body.seed)
+                answer = self.new_track(body.seed)
+            self.flush()  # answered once it is on disk: a kill loses at most the step in flight
+            return answer
 
         @router.post("/step")
         def step(body: Step):
             with self.access():
-                return self.step(body.frames)
+                answer = self.step(body.frames)
+            self.flush()  # answered once it is on disk: a kill loses at most the step in flight
+            return answer
 
         @router.post("/reward")
         def reward(body: Verdict):
             with self.access():
-                return self.reward(body.window, body.reward, body.t)
+                answer = self.reward(body.window, body.reward, body.t)
+            self.flush()  # answered once it is on disk: a kill loses at most the step in flight
+            return answer
 
         @router.post("/heading")
         def heading(body: Click):
             with self.access():
-                return self.set_heading(body.x, body.y, body.t)
+                answer = self.set_heading(body.x, body.y, body.t)
+            self.flush()  # answered once it is on disk: a kill loses at most the step in flight
+            return answer
 
         @router.post("/reset")
         def reset():
             with self.access():
-                return self.reset()
+                answer = self.reset()
+            self.flush()  # answered once it is on disk: a kill loses at most the step in flight
+            return answer
 
         @router.post("/drive")
         def drive(body: Drive):
