@@ -116,7 +116,7 @@ def windows_of(image, size, center, normalize, out):
                     out[p, k] = (out[p, k] - mean) * scale
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, inline="always")
 def _window_moments(image, r, c, size, center):
     """The mean (0 without centring) and the centred norm of the window at (r, c)."""
     total = 0.0
@@ -131,7 +131,7 @@ def _window_moments(image, r, c, size, center):
     return mean, np.sqrt(max(squares - k * mean * mean, 0.0))
 
 
-@njit(cache=True, fastmath=True, inline="always")
+@njit(cache=True, inline="always")
 def _window_cosine(image, w, w_norm, r, c, size, mean, x_norm):
     """Eq. 5.2 for one neuron: cos(w, x - mean), x the window at (r, c), read in place.
 
@@ -150,7 +150,7 @@ def _window_cosine(image, w, w_norm, r, c, size, mean, x_norm):
     return (dot - mean * w_sum) / (w_norm * x_norm)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def v2_bottom_up(images, W, w_norm, size, depth, center, out):
     """V2-L4 pre-responses (Eq. 5.2) of images, (N, n_v2), one image at a time: what training computes.
 
@@ -168,7 +168,7 @@ def v2_bottom_up(images, W, w_norm, size, depth, center, out):
                     out[t, i] = _window_cosine(image, W[i], w_norm[i], r, c, size, mean, x_norm)
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def _refresh_v2_bottom_up(image, W, w_norm, size, depth, center, firing, b4):
     """Eq. 5.2 again for the firing neurons of V2, after they learned."""
     n_pos = image.shape[0] - size + 1
