@@ -624,10 +624,10 @@ def teach(
     except ImportError as error:
         _fail("teach", f"the teaching interface needs FastAPI and uvicorn: pip install -e \".[teach]\" ({error})")
     if images is not None:
-        from cortexdev.teach.pathway import _image_folder
+        from cortexdev.teach.pathway import image_folder
 
         try:
-            _image_folder(images)
+            image_folder(images)
         except ValueError as error:
             _fail("--images", str(error))
     serve(host=host, port=port, state_dir=state, token=token, echo=console.print, images=images)

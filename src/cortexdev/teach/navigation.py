@@ -460,6 +460,13 @@ class NavigationWorkspace(Workspace):
 
         router = APIRouter()
 
+        def written(change):
+            """``change()`` under the lock, answered once it is on disk: a kill loses at most the step in flight."""
+            with self.access():
+                answer = change()
+            self.flush()
+            return answer
+
         @router.get("/frame")
         def frame():
             with self.access(write=False):
@@ -472,38 +479,23 @@ class NavigationWorkspace(Workspace):
 
         @router.post("/track")
         def track(body: Track):
-            with self.access():
-                answer = self.new_track(body.seed)
-            self.flush()  # answered once it is on disk: a kill loses at most the step in flight
-            return answer
+            return written(lambda: self.new_track(body.seed))
 
         @router.post("/step")
         def step(body: Step):
-            with self.access():
-                answer = self.step(body.frames)
-            self.flush()  # answered once it is on disk: a kill loses at most the step in flight
-            return answer
+            return written(lambda: self.step(body.frames))
 
         @router.post("/reward")
         def reward(body: Verdict):
-            with self.access():
-                answer = self.reward(body.window, body.reward, body.t)
-            self.flush()  # answered once it is on disk: a kill loses at most the step in flight
-            return answer
+            return written(lambda: self.reward(body.window, body.reward, body.t))
 
         @router.post("/heading")
         def heading(body: Click):
-            with self.access():
-                answer = self.set_heading(body.x, body.y, body.t)
-            self.flush()  # answered once it is on disk: a kill loses at most the step in flight
-            return answer
+            return written(lambda: self.set_heading(body.x, body.y, body.t))
 
         @router.post("/reset")
         def reset():
-            with self.access():
-                answer = self.reset()
-            self.flush()  # answered once it is on disk: a kill loses at most the step in flight
-            return answer
+            return written(lambda: self.reset())
 
         @router.post("/drive")
         def drive(body: Drive):

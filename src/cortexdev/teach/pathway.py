@@ -34,7 +34,7 @@ from pydantic import BaseModel, Field
 
 from cortexdev.teach.workspace import Job, NotFound, Workspace, decode_image, encode_png, read_upload
 
-__all__ = ["PathwayWorkspace", "SceneChoice", "MAX_LABEL_LENGTH", "MAX_FRAME_SIDE"]
+__all__ = ["PathwayWorkspace", "SceneChoice", "image_folder", "MAX_LABEL_LENGTH", "MAX_FRAME_SIDE"]
 
 MAX_LABEL_LENGTH = 40
 """Longest class label, characters."""
@@ -87,7 +87,7 @@ class PathwayWorkspace(Workspace):
         super().__init__(state_dir)
         self.scenes = scenes
         self.network = _network_params(network)
-        self.images = None if images is None else _image_folder(images)
+        self.images = None if images is None else image_folder(images)
         source = asdict(scenes) if self.images is None else {"folder": [path.name for path in self.images]}
         saved = self.load_json("teach", {})
         if saved.get("scenes", source) != source:
@@ -478,7 +478,7 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".gif", ".tif", ".tiff", ".we
 MAX_FOLDER_IMAGES = 5000
 
 
-def _image_folder(folder) -> list[Path]:
+def image_folder(folder) -> list[Path]:
     """The image files of ``folder`` in name order; ValueError if it is not a folder or holds none."""
     folder = Path(folder)
     if not folder.is_dir():
