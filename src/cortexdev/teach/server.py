@@ -94,25 +94,15 @@ def create_app(state_dir, token: str | None = None, workspaces=("pathway", "navi
         response.headers["Server-Timing"] = f"app;dur={1000 * (time.perf_counter() - start):.3f}"
         return response
 
-    @app.exception_handler(NotAnImage)
-    async def not_an_image(request: Request, error: NotAnImage):
-        return JSONResponse({"detail": str(error)}, status_code=415)
+    def answer_with(status: int):
+        async def handler(request: Request, error: Exception):
+            return JSONResponse({"detail": str(error)}, status_code=status)
 
-    @app.exception_handler(ValueError)
-    async def bad_value(request: Request, error: ValueError):
-        return JSONResponse({"detail": str(error)}, status_code=400)
+        return handler
 
-    @app.exception_handler(TypeError)
-    async def bad_type(request: Request, error: TypeError):
-        return JSONResponse({"detail": str(error)}, status_code=400)
-
-    @app.exception_handler(Busy)
-    async def busy(request: Request, error: Busy):
-        return JSONResponse({"detail": str(error)}, status_code=409)
-
-    @app.exception_handler(NotFound)
-    async def not_found(request: Request, error: NotFound):
-        return JSONResponse({"detail": str(error)}, status_code=404)
+    # The most specific class wins (NotAnImage is a ValueError): what each error means to the client.
+    for error_type, status in ((NotAnImage, 415), (ValueError, 400), (TypeError, 400), (Busy, 409), (NotFound, 404)):
+        app.add_exception_handler(error_type, answer_with(status))
 
     @app.exception_handler(RequestValidationError)
     async def invalid(request: Request, error: RequestValidationError):
