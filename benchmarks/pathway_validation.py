@@ -44,6 +44,7 @@ ABLATIONS = {
     "recruit first": {"recruit": "first"},
     "readout_k 1": {"readout_k": 1},
     "centre off": {"centre": False},
+    "pooled off (pixels)": {"pooled": False},
     "literal (pixels)": {**LITERAL, "sparse_coding": False},
     "literal rule at 2000 neurons": {**LITERAL, "sparse_coding": False, "grid": (40, 50)},
 }

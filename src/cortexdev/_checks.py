@@ -54,6 +54,20 @@ def check_numeric(name: str, array) -> np.ndarray:
     return array
 
 
+def check_square_images(name: str, X, side: int) -> np.ndarray:
+    """``X`` as (n, side, side) images, from that shape or flattened (n, side²): numeric, non-empty, finite, in scale."""
+    X = check_numeric(name, X)
+    if X.ndim == 2 and X.shape[1] == side * side:
+        X = X.reshape(len(X), side, side)
+    if X.ndim != 3 or X.shape[1:] != (side, side):
+        raise ValueError(f"{name} must have shape (n, {side}, {side}) or (n, {side * side}), got {X.shape}")
+    if len(X) == 0:
+        raise ValueError(f"{name} is an empty batch (0 samples)")
+    if not np.all(np.isfinite(X)):
+        raise ValueError(f"{name} contain NaN or infinity")
+    return check_finite_scale(name, X)
+
+
 def check_finite_scale(name: str, array, limit: float = MAX_MAGNITUDE) -> np.ndarray:
     """``array`` as an ndarray, if its values are finite and at most ``limit`` in magnitude; ValueError otherwise.
 

@@ -292,8 +292,8 @@ class RiverTree:
 
 
 def _pathway_floats(model) -> int:
-    """The pathway's learned arrays and, with sparse coding, its filter bank."""
-    coder = model.layer1 if model.sparse_coding else None
+    """The pathway's learned arrays and, with a layer 1 (sparse or pooled), its filter bank."""
+    coder = model.layer1
     return floats_held({k: v for k, v in vars(model).items() if k != "coder"}) + (floats_held(coder.bank) if coder else 0)
 
 

@@ -3,6 +3,7 @@
 from cortexdev.pathway.attention import PinholeCamera, attention_windows, cut_window, effective_returns, window_box
 from cortexdev.pathway.filters import FilterBank, develop_filters
 from cortexdev.pathway.network import LITERAL, SensorimotorPathway
+from cortexdev.pathway.pooled import PooledCoder, small_filter_bank
 from cortexdev.pathway.scenes import TEN_CLASSES, TWO_CLASSES, SceneConfig, WindowSet, simulate
 from cortexdev.pathway.sparse import SparseCoder, default_filter_bank
 
@@ -10,6 +11,7 @@ __all__ = [
     "FilterBank",
     "LITERAL",
     "PinholeCamera",
+    "PooledCoder",
     "SceneConfig",
     "SensorimotorPathway",
     "SparseCoder",
@@ -22,5 +24,6 @@ __all__ = [
     "develop_filters",
     "effective_returns",
     "simulate",
+    "small_filter_bank",
     "window_box",
 ]

@@ -54,17 +54,23 @@ from cortexdev._checks import (
 )
 from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer, growth, kernels, neighbourhood_offsets
+from cortexdev.pathway.pooled import PooledCoder
 from cortexdev.pathway.sparse import SparseCoder
 
 __all__ = ["SensorimotorPathway", "LITERAL"]
 
 LITERAL = {
-    "grid": (15, 15), "neighbourhood": (3, 3), "sparse_coding": True, "recruit": "first", "readout_k": 1, "centre": False,
+    "grid": (15, 15), "neighbourhood": (3, 3), "sparse_coding": True, "pooled": False, "recruit": "first", "readout_k": 1,
+    "centre": False,
 }
 """The dissertation's pathway (§4.6-4.7, Alg. 1): ``SensorimotorPathway(**LITERAL)``; the chapter-4 job runs it."""
 
 CENTRE_FEATURES = 64
 """``centre="auto"`` centres samples with at least this many features (an 8×8 window)."""
+
+POOLED_SIDE = 10
+"""``pooled="auto"`` codes square images of at least this side: the smallest whose 5×5 filters' response map
+(6×6) fills the 6×6 pooling grid. On 8×8 digits pooling and pixels tie (99.07 %, docs/design-notes.md)."""
 
 _LEARNED = ("classes_", "layer2_", "layer3_", "n_initialised_", "n_samples_seen_", "n_features_in_", "feature_names_in_")
 
@@ -89,8 +95,18 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         10 000 Fashion-MNIST samples (docs/design-notes.md).
     sparse_coding : bool, default False
         Layer 1 on: code each window with ``coder`` (the dissertation's
-        pathway). Off: layer 2 sees the features (pixels) themselves, and any
-        number of features is accepted.
+        pathway). Off: layer 2 sees ``pooled``'s code, or the features
+        (pixels) themselves, and any number of features is accepted.
+    pooled : bool or "auto", default "auto"
+        Layer 1 at the input's own scale (:class:`cortexdev.pathway.pooled.PooledCoder`):
+        32 filters of 5×5 developed from natural photographs as §4.5.1's
+        bank is, their rectified responses summed over a 6×6 grid of cells
+        (1 152 features). True needs square images (flattened) and
+        ``sparse_coding=False``; "auto" pools square images of side at least
+        ``POOLED_SIDE`` (10) and leaves other samples as they are; False is
+        the dissertation's layer 2 on the features. On validation splits of
+        training data it adds 1.8 points on the MNIST subset, 5.1 on
+        Fashion-MNIST and 4.8-7.8 on scene windows (docs/design-notes.md).
     top_down : bool, default True
         Layer 2 gets top-down input from the motor; off means alpha = 0 and no
         top-down weights.
@@ -120,7 +136,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         Slope of the population read-out's weights, per unit of pre-response
         (at test time the pre-response is (1 - alpha) times the cosine).
     centre : bool or "auto", default "auto"
-        Without sparse coding, subtract each sample's mean feature before
+        On features that are not coded (neither sparse nor pooled), subtract each sample's mean feature before
         layer 2 (the DC removal that the sparse coder does per receptive
         field), so that layer 2 compares the window's pattern, not its
         brightness; the dissertation's layer 2 sees the window as it is.
@@ -171,6 +187,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         k=1,
         neighbourhood=None,
         sparse_coding=False,
+        pooled="auto",
         top_down=True,
         tied_weights=True,
         coder=None,
@@ -185,6 +202,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         self.k = k
         self.neighbourhood = neighbourhood
         self.sparse_coding = sparse_coding
+        self.pooled = pooled
         self.top_down = top_down
         self.tied_weights = tied_weights
         self.coder = coder
@@ -204,8 +222,12 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         if not is_int(self.k) or not 1 <= self.k <= grid[0] * grid[1]:
             raise ValueError(f"k must be an integer in [1, {grid[0] * grid[1]}], got {self.k!r}")
         check_unit_interval("alpha", self.alpha)
-        if self.centre != "auto" and not isinstance(self.centre, (bool, np.bool_)):
-            raise TypeError(f"centre must be a bool or 'auto', got {self.centre!r}")
+        for name in ("centre", "pooled"):
+            value = getattr(self, name)
+            if not (isinstance(value, str) and value == "auto") and not isinstance(value, (bool, np.bool_)):
+                raise TypeError(f"{name} must be a bool or 'auto', got {value!r}")
+        if self.pooled is True and self.sparse_coding:
+            raise ValueError("pooled=True and sparse_coding=True are two layer 1s: choose one")
         for name in ("sparse_coding", "top_down", "tied_weights"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise TypeError(f"{name} must be a bool, got {type(getattr(self, name)).__name__}")
@@ -232,24 +254,34 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
                                  f"{'with' if layer2.n_top else 'without'} top-down input: fit() builds the pathway anew")
 
     @property
-    def layer1(self) -> SparseCoder | None:
-        """The sparse coder, or None when ``sparse_coding`` is off.
+    def layer1(self) -> SparseCoder | PooledCoder | None:
+        """Layer 1: the sparse coder, the pooled coder, or None (layer 2 reads the features).
 
         Without a ``coder``, the default filter bank codes windows of the
-        side the pathway was fitted on (56 before it is fitted).
+        side the pathway was fitted on (56 before it is fitted); ``pooled``
+        codes square images of that side (28 before it is fitted).
         """
-        if not self.sparse_coding:
-            return None
-        if self.coder is not None:
-            return self.coder
-        n_features = vars(self).get("n_features_in_", 56 * 56)
+        n_features = vars(self).get("n_features_in_", 56 * 56 if self.sparse_coding else 28 * 28)
         side = int(round(np.sqrt(n_features)))
-        if side * side != n_features:
-            raise ValueError(f"sparse coding reads square windows, flattened: got {n_features} features, not a square")
-        return SparseCoder(window_size=side)
+        square = side * side == n_features
+        if self.sparse_coding:
+            if self.coder is not None:
+                return self.coder
+            if not square:
+                raise ValueError(f"sparse coding reads square windows, flattened: got {n_features} features, not a square")
+            return SparseCoder(window_size=side)
+        if self.pooled is True:
+            if not square:
+                raise ValueError(f"pooled=True reads square images, flattened: got {n_features} features, not a square")
+            if side < PooledCoder().bank.patch_size:
+                raise ValueError(f"pooled=True needs images of side at least 5, got {side}")
+            return PooledCoder(window_size=side)
+        if self.pooled == "auto" and square and side >= POOLED_SIDE:
+            return PooledCoder(window_size=side)
+        return None
 
     def _code(self, X) -> np.ndarray:
-        """Layer 1's output for validated features X: sparse codes, or X itself (centred with ``centre``)."""
+        """Layer 1's output for validated features X: sparse or pooled codes, or X itself (centred with ``centre``)."""
         coder = self.layer1
         if coder is not None:
             return coder.transform(X)
@@ -479,7 +511,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             if n_features != coder.window_size**2:
                 raise ValueError(f"n_features_in_ must be window_size**2 = {coder.window_size**2}, got {n_features}")
             # The default bank is developed on first use: its code length is checked when the pathway codes.
-            n_code = coder.n_features_out if self.coder is not None else None
+            n_code = coder.n_features_out if coder is self.coder else None
         for name, layer, grid, n_inputs, n_top in (
             ("layer2_", self.layer2_, (rows, cols, 1), n_code, n_classes if self.top_down else 0),
             ("layer3_", self.layer3_, (1, n_classes, 1), rows * cols, 0),

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from sklearn.base import BaseEstimator, TransformerMixin
 
-from cortexdev._checks import check_finite_scale, check_int, check_numeric, is_int
+from cortexdev._checks import check_int, check_square_images, is_int
 from cortexdev.io import register
 from cortexdev.pathway.filters import FilterBank, develop_filters
 
@@ -125,23 +125,10 @@ class SparseCoder(TransformerMixin, BaseEstimator):
         self._check_params()
         return self
 
-    def _check_windows(self, X) -> np.ndarray:
-        X = check_numeric("windows", X)
-        s = self.window_size
-        if X.ndim == 2 and X.shape[1] == s * s:
-            X = X.reshape(len(X), s, s)
-        if X.ndim != 3 or X.shape[1:] != (s, s):
-            raise ValueError(f"windows must have shape (n, {s}, {s}) or (n, {s * s}), got {X.shape}")
-        if len(X) == 0:
-            raise ValueError("windows is an empty batch (0 samples)")
-        if not np.all(np.isfinite(X)):
-            raise ValueError("windows contain NaN or infinity")
-        return check_finite_scale("windows", X)
-
     def receptive_fields(self, X) -> np.ndarray:
         """The receptive fields of each window, (n, n_columns, patch_size**2), row-major over the 6×6 columns."""
         bank = self._check_params()
-        X = self._check_windows(X)
+        X = check_square_images("windows", X, self.window_size)
         p, s = bank.patch_size, self.stagger
         fields = sliding_window_view(X, (p, p), axis=(1, 2))[:, ::s, ::s]
         return fields.reshape(len(X), -1, p * p)
