@@ -2,6 +2,7 @@
 
 import time
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -19,6 +20,9 @@ def places(tmp_path):
     fakes.mkdir()
     for name in ("a.png", "b.png"):
         (fakes / name).write_text("not a png")
+    for name in ("a", "b"):  # two classes of instances, the second with no images
+        (tmp_path / "classes" / name).mkdir(parents=True)
+    np.save(tmp_path / "classes" / "a" / "not_an_image.npy", np.zeros(3))
     return tmp_path
 
 
@@ -27,6 +31,7 @@ CASES = [
     (["wwn", "--objects", "{tmp}/texts"], "--objects"),
     (["wwn", "--objects", "{tmp}/fakes"], "--objects"),
     (["wwn", "--objects", "{tmp}/a_file"], "--objects"),
+    (["wwn", "--objects", "{tmp}/classes"], "--objects"),
     (["wwn", "--epochs", "1", "--out", "{tmp}/a_file"], "--out"),
     (["wwn", "--out", "{tmp}/a_file/under"], "--out"),
     (["wwn-validate", "--objects", "{tmp}/missing"], "--objects"),

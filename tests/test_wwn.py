@@ -452,6 +452,59 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     WhereWhatNetwork(**literal).partial_fit(X, P, T).predict(X)
 
 
+def test_classes_of_instances_from_sub_folders_hold_out_a_fifth(tmp_path):
+    from skimage.io import imsave
+
+    from cortexdev.experiments.wwn import instance_based, load_objects
+
+    rng = np.random.default_rng(0)
+    for name, n in (("ankle boot", 11), ("bag", 5), ("single", 1)):
+        (tmp_path / name).mkdir()
+        for i in range(n):  # any size: each is resized to the object size
+            side = 28 + i
+            imsave(tmp_path / name / f"{i:02d}.png", (rng.random((side, side)) * 255).astype(np.uint8),
+                   check_contrast=False)
+    (tmp_path / "bag" / "notes.txt").write_text("not an image, ignored")
+    train, train_masks, names = load_objects(str(tmp_path), seed=3)
+    test, _, test_names = load_objects(str(tmp_path), seed=3, split="test")
+    assert names == test_names == ["ankle boot", "bag", "single"] and instance_based(str(tmp_path))
+    assert [len(a) for a in train] == [9, 4, 1] and [len(a) for a in test] == [2, 1, 1]
+    assert train[0].shape[1:] == (21, 21) and train_masks[0].dtype == bool
+    for a, b in zip(train[:2], test[:2]):  # held-out instances are never trained on
+        assert not np.any(np.all(np.isclose(a[:, None], b[None]), axis=(2, 3)))
+    np.testing.assert_array_equal(train[2], test[2])  # one instance: it is both
+    again, _, _ = load_objects(str(tmp_path), seed=3)
+    assert all(np.array_equal(a, b) for a, b in zip(train, again))
+    X, P, T = where_what_stimuli(train, natural_images("train"), masks=train_masks, n=30, rng=0)
+    assert X.shape == (30, 40, 40) and set(T) <= {0, 1, 2}
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="holds no images"):
+        load_objects(str(tmp_path))
+    assert not instance_based("paper") and instance_based("fashion-mnist")
+
+
+def test_wwn_command_on_classes_of_instances_with_the_nearest_neighbour_peer(tmp_path, paper):
+    from skimage.io import imsave
+
+    rng = np.random.default_rng(0)
+    for name, obj in list(zip(paper[2], paper[0]))[:3]:  # three classes, each six noisy instances of a paper object
+        (tmp_path / "objects" / name).mkdir(parents=True)
+        for i in range(6):
+            instance = np.clip(obj + rng.normal(0, 0.08, obj.shape), 0, 1)
+            imsave(tmp_path / "objects" / name / f"{i}.png", (instance * 255).astype(np.uint8), check_contrast=False)
+    out = tmp_path / "run"
+    result = CliRunner().invoke(app, ["wwn", "--epochs", "1", "--objects", str(tmp_path / "objects"), "--nearest",
+                                      "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["objects"] == sorted(paper[2][:3]) and metrics["n_test"] == 3 * 400
+    nearest = metrics["baseline_nearest"]
+    assert nearest["storage_elements"] == 3 * 5  # one instance in each class of six is held out
+    assert nearest["free"]["recognition"] > 0.9 and nearest["free"]["position_error_px"] < 1.0
+    assert metrics["epochs"][0]["free"]["recognition"] > 0.5  # chance: a third
+    assert "sliding-window 1-NN over the training instances" in (out / "report.md").read_text()
+
+
 def test_validation_leaves_one_training_photograph_out(tmp_path, monkeypatch):
     from cortexdev.experiments import wwn as experiment
 

@@ -102,7 +102,8 @@ def _check_objects(spec: str, option: str = "--objects") -> None:
     from cortexdev.experiments.wwn import load_objects
 
     try:
-        load_objects(spec)
+        for split in ("train", "test"):  # class sub-folders hold out test instances: every file is read
+            load_objects(spec, split=split)
     except ValueError as error:
         _fail(option, str(error))
 
@@ -243,10 +244,13 @@ def _check_sweep_needs(workers: int | None, scheduler: str | None, parts: tuple,
 def wwn(
     out: Path = typer.Option(Path("runs/wwn"), help="Output directory."),
     epochs: int = typer.Option(30, min=1, help="Training epochs (each: every object at every position once)."),
-    objects: str = typer.Option("paper", help="'paper', 'fashion-mnist' or a folder of object images."),
+    objects: str = typer.Option("paper", help="'paper', 'fashion-mnist', a folder of object images, or a folder of "
+                                              "class sub-folders of instance images (a fifth held out for testing)."),
     masks: bool = typer.Option(False, help="Paste objects through their masks (background shows around them)."),
     variants: int = typer.Option(0, min=0, help="Also run each literal-reading variant for this many epochs (0: none)."),
     baseline: bool = typer.Option(False, help="Also train the two-head CNN peer on the same stimuli (needs the torch extra)."),
+    nearest: bool = typer.Option(False, help="Also test the sliding-window 1-NN peer (every training instance at "
+                                             "every position) on the same test images."),
     surround_sigma: float = _SURROUND_SIGMA,
     recruit_below: float = _RECRUIT_BELOW,
     premotor_recruit_below: float = _PREMOTOR_RECRUIT_BELOW,
@@ -270,7 +274,8 @@ def wwn(
     _check_out(out)
     _check_objects(objects)
     network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain)
-    config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, network=network)
+    config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, nearest=nearest,
+                    network=network)
     _run_wwn(config, out, variant_epochs=variants, seeds=chosen, workers=workers, scheduler=scheduler)
 
 

@@ -62,18 +62,23 @@ class Config:
     """Training epochs; one epoch presents every (object, position) pair once."""
     objects: str = "paper"
     """"paper" (five objects cut from bundled photographs), "fashion-mnist"
-    (ten classes, a different instance at every presentation) or a folder of
-    images (one object per file, resized to object_size)."""
+    (ten classes, a different instance at every presentation) or a folder:
+    of images (one object per file) or of class sub-folders (a class's
+    instances, a fifth held out for testing); images are resized to
+    object_size (:func:`load_objects`)."""
     masks: bool = False
     """Paste objects through their masks (the background shows around them); False pastes the square."""
     n_test_instances: int = 1
-    """For fashion-mnist: test instances drawn per (class, position)."""
+    """With classes of instances: test images drawn per (class, position)."""
     seed: int = 0
     """Seeds the network and the stimuli."""
     network: dict = field(default_factory=dict)
     """Extra WhereWhatNetwork parameters (e.g. the literal variants)."""
     baseline: bool = False
     """Also train the two-head CNN peer (``cortexdev.experiments.wwn_baseline``, needs torch) on the same stimuli."""
+    nearest: bool = False
+    """Also test the sliding-window 1-NN peer (``cortexdev.experiments.wwn_nearest``) on the same test images:
+    every training instance matched at every position."""
 
 
 @dataclass
@@ -91,46 +96,91 @@ class Result:
     """Last-epoch scores of the literal variants (:func:`run_variants`), when they were run."""
 
 
-def load_objects(spec: str, size: int = 21, seed: int = 0):
-    """(objects, masks, names) for ``Config.objects``.
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+HELD_OUT_SHARE = 5
+"""In a folder of class sub-folders, one instance in this many (at least one, where a class has two or more)
+is held out for testing, never trained on."""
+
+
+def load_objects(spec: str, size: int = 21, seed: int = 0, split: str = "train"):
+    """(objects, masks, names) for ``Config.objects``: one entry per type, an image or a stack of instances.
 
     "paper": five objects from bundled photographs; "fashion-mnist": per
-    class a stack of 200 training instances (test instances come from the
-    test split, see :func:`run`); a folder: every image file in it, grey,
-    resized to ``size`` (masks: where the object differs from its border colour).
+    class a stack of 200 training instances, or with ``split="test"`` 50 of
+    the test split. A folder: either image files (one object per file) or
+    sub-folders (one class per sub-folder, named by it, with any number of
+    instance images); every image grey, resized to ``size`` (masks: where the
+    object differs from its border colour). In sub-folders a seeded fifth of
+    each class's instances (:data:`HELD_OUT_SHARE`; at least one where the
+    class has two or more) is the ``"test"`` split and the rest ``"train"``;
+    a class of one instance is both, as a single object is.
     """
+    if split not in ("train", "test"):
+        raise ValueError(f"split must be 'train' or 'test', got {split!r}")
     if spec == "paper":
         return paper_objects(size, with_masks=True)
     if spec == "fashion-mnist":
-        return fashion_objects(200, size=size, split="train", rng=seed)
+        return fashion_objects(200 if split == "train" else 50, size=size, split=split, rng=seed)
     folder = Path(spec)
     if not folder.is_dir():
         raise ValueError(f"objects must be 'paper', 'fashion-mnist' or a folder of images, got {spec!r}")
+    classes = sorted(p for p in folder.iterdir() if p.is_dir() and not p.name.startswith("."))
+    if not classes:
+        files = _image_files(folder)
+        if len(files) < 2:
+            raise ValueError(f"the folder {folder} must hold at least two images or two class sub-folders, "
+                             f"found {len(files)} images")
+        objects, masks = zip(*(_read_object(f, size) for f in files))
+        return np.array(objects), np.array(masks), [f.stem for f in files]
+    if len(classes) < 2:
+        raise ValueError(f"the folder {folder} must hold at least two class sub-folders, found {len(classes)}")
+    rng = np.random.default_rng(seed)
+    objects, masks = [], []
+    for sub in classes:
+        files = _image_files(sub)
+        if not files:
+            raise ValueError(f"the class folder {sub} holds no images ({', '.join(IMAGE_SUFFIXES)})")
+        order = rng.permutation(len(files))
+        n_test = 0 if len(files) == 1 else max(1, len(files) // HELD_OUT_SHARE)
+        chosen = order[:n_test] if split == "test" and n_test else order[n_test:] if n_test else order
+        pairs = [_read_object(files[i], size) for i in sorted(chosen)]
+        objects.append(np.array([image for image, _ in pairs]))
+        masks.append(np.array([mask for _, mask in pairs]))
+    return objects, masks, [sub.name for sub in classes]
+
+
+def _image_files(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+
+
+def _read_object(path: Path, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """One object image, grey, resized to ``size``, scaled to [0, 1]; its mask: where it differs from its border."""
     from skimage import io as skio
     from skimage.color import rgb2gray, rgba2rgb
     from skimage.transform import resize
 
-    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"))
-    if len(files) < 2:
-        raise ValueError(f"the folder {folder} must hold at least two images, found {len(files)}")
-    objects, masks = [], []
-    for f in files:
-        try:
-            image = skio.imread(f)
-        except Exception as error:  # each image library raises its own types for a file it cannot decode
-            raise ValueError(f"cannot read {f} as an image ({type(error).__name__}: {error})") from None
-        if image.ndim not in (2, 3) or min(image.shape[:2]) < 2:
-            raise ValueError(f"{f} is not a 2-D image (shape {image.shape})")
-        if image.ndim == 3 and image.shape[2] == 4:
-            image = rgba2rgb(image)
-        if image.ndim == 3:
-            image = rgb2gray(image)
-        image = resize(np.asarray(image, dtype=np.float64), (size, size), anti_aliasing=True)
-        image = (image - image.min()) / max(image.max() - image.min(), 1e-12)
-        border = np.median(np.concatenate([image[0], image[-1], image[:, 0], image[:, -1]]))
-        objects.append(image)
-        masks.append(np.abs(image - border) > 0.05)
-    return np.array(objects), np.array(masks), [f.stem for f in files]
+    try:
+        image = skio.imread(path)
+    except Exception as error:  # each image library raises its own types for a file it cannot decode
+        raise ValueError(f"cannot read {path} as an image ({type(error).__name__}: {error})") from None
+    if image.ndim not in (2, 3) or min(image.shape[:2]) < 2:
+        raise ValueError(f"{path} is not a 2-D image (shape {image.shape})")
+    if image.ndim == 3 and image.shape[2] == 4:
+        image = rgba2rgb(image)
+    if image.ndim == 3:
+        image = rgb2gray(image)
+    image = resize(np.asarray(image, dtype=np.float64), (size, size), anti_aliasing=True)
+    image = (image - image.min()) / max(image.max() - image.min(), 1e-12)
+    border = np.median(np.concatenate([image[0], image[-1], image[:, 0], image[:, -1]]))
+    return image, np.abs(image - border) > 0.05
+
+
+def instance_based(spec: str) -> bool:
+    """Whether ``spec`` names classes of instances (fashion-mnist, or a folder of class sub-folders)."""
+    if spec == "fashion-mnist":
+        return True
+    folder = Path(spec)
+    return spec != "paper" and folder.is_dir() and any(p.is_dir() and not p.name.startswith(".") for p in folder.iterdir())
 
 
 def run(config: Config = Config(), progress: Progress | None = None) -> Result:
@@ -144,10 +194,7 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
     objects, masks, names = load_objects(config.objects, seed=config.seed)
     use_masks = masks if config.masks else None
     train_bg, test_bg = natural_images("train"), natural_images("test")
-    if config.objects == "fashion-mnist":
-        test_objects, test_masks, _ = fashion_objects(50, split="test", rng=config.seed)
-    else:
-        test_objects, test_masks = objects, masks
+    test_objects, test_masks, _ = load_objects(config.objects, seed=config.seed, split="test")
     n_pos = 40 - 21 + 1
     *test, test_sources = where_what_stimuli(
         test_objects, test_bg, masks=test_masks if config.masks else None,
@@ -184,12 +231,19 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
         "dissertation": DISSERTATION,
     }
     if config.baseline:
-        if config.objects != "paper" or config.masks:
-            raise ValueError("the CNN baseline runs on the paper task only (objects='paper', masks=False)")
         from cortexdev.experiments import wwn_baseline
 
-        cnn = wwn_baseline.run(wwn_baseline.Config(epochs=config.epochs, seed=config.seed))
+        cnn = wwn_baseline.run(wwn_baseline.Config(epochs=config.epochs, seed=config.seed, objects=config.objects,
+                                                   masks=config.masks, n_test_instances=config.n_test_instances))
         metrics["baseline_cnn"] = {k: v for k, v in cnn.items() if k != "model"}
+    if config.nearest:
+        from cortexdev.experiments.wwn_nearest import SlidingWindowNearest
+
+        start = time.perf_counter()
+        nearest = SlidingWindowNearest().fit(objects, use_masks)
+        metrics["baseline_nearest"] = {**nearest.evaluate(*test), "storage_elements": nearest.storage_elements,
+                                       "n_parameters": nearest.n_parameters,
+                                       "seconds": time.perf_counter() - start}
     return Result(config, net, names, metrics)
 
 

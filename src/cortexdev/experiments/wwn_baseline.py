@@ -10,6 +10,8 @@ is the one-flag alternative.
 
 Same data, same presentations as :mod:`cortexdev.experiments.wwn`:
 
+- ``Config.objects``, ``masks`` and ``n_test_instances`` are the WWN
+  experiment's (the paper task by default), and so are the draws below;
 - one ``numpy.random.default_rng(seed)`` drives all stimuli; the test set is
   drawn from it first, ``where_what_stimuli(objects, natural_images("test"),
   rng=rng)`` (every (type, position) pair once, 2 000 images on the held-out
@@ -41,7 +43,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from cortexdev.data import natural_image_names, natural_images, paper_objects, where_what_stimuli
+from cortexdev.data import natural_image_names, natural_images, where_what_stimuli
 
 __all__ = ["Config", "run", "build_model", "predict", "evaluate", "stimuli", "require_torch"]
 
@@ -53,7 +55,7 @@ class Config:
     """CNN baseline settings; the data protocol follows :class:`cortexdev.experiments.wwn.Config`."""
 
     epochs: int = 30
-    """Training epochs; one epoch is one pass over a fresh 2 000-stimulus epoch of the paper task."""
+    """Training epochs; one epoch is one pass over a fresh epoch of the task (every type at every position once)."""
     seed: int = 0
     """Seeds the stimuli (as the WWN experiment's seed), torch and numpy."""
     batch_size: int = 16
@@ -75,6 +77,13 @@ class Config:
     """torch.set_num_threads (1: one core, as the WWN benchmark)."""
     test_batch: int = 64
     """Images per forward pass at test time."""
+    objects: str = "paper"
+    """The WWN experiment's objects (:func:`cortexdev.experiments.wwn.load_objects`): "paper",
+    "fashion-mnist" or a folder; classes of instances are tested on their held-out instances."""
+    masks: bool = False
+    """Paste objects through their masks, as the WWN experiment's ``masks``."""
+    n_test_instances: int = 1
+    """As the WWN experiment's: with classes of instances, test images drawn per (class, position)."""
 
 
 def require_torch():
@@ -95,13 +104,18 @@ def stimuli(config: Config):
     from ``np.random.default_rng(config.seed)``; ``epoch_stimuli()`` draws the
     next training epoch from the same generator.
     """
+    from cortexdev.experiments.wwn import load_objects
+
     rng = np.random.default_rng(config.seed)
-    objects, _, names = paper_objects(21, with_masks=True)
+    objects, masks, names = load_objects(config.objects, seed=config.seed)
+    test_objects, test_masks, _ = load_objects(config.objects, seed=config.seed, split="test")
     train_bg, test_bg = natural_images("train"), natural_images("test")
-    test = where_what_stimuli(objects, test_bg, rng=rng)
+    n_positions = 40 - 21 + 1
+    n_test = None if config.n_test_instances == 1 else config.n_test_instances * len(names) * n_positions**2
+    test = where_what_stimuli(test_objects, test_bg, masks=test_masks if config.masks else None, n=n_test, rng=rng)
 
     def epoch_stimuli():
-        return where_what_stimuli(objects, train_bg, rng=rng)
+        return where_what_stimuli(objects, train_bg, masks=masks if config.masks else None, rng=rng)
 
     return objects, names, test, epoch_stimuli
 
@@ -201,7 +215,7 @@ def evaluate(config: Config, model, images, positions, types, n_positions: int =
 
 
 def run(config: Config = Config(), progress: Callable[[int, dict], None] | None = None) -> dict:
-    """Train the CNN for ``config.epochs`` epochs of the paper task, testing after each.
+    """Train the CNN for ``config.epochs`` epochs of the WWN experiment's task, testing after each.
 
     Returns a dict: ``config``, ``objects``, ``backgrounds``, ``n_test``,
     ``n_parameters``, ``epochs`` (per epoch: ``epoch``, ``free``:

@@ -108,6 +108,26 @@ def report(m: dict, variants: dict | None = None) -> str:
             f"{sum(e['train_seconds'] for e in m['epochs']):.1f} s, CNN {cnn['train_seconds']:.1f} s "
             "(one thread each). The CNN has no attention modes: it cannot be told where to look or what to find.",
         ]
+    nearest = m.get("baseline_nearest")
+    if nearest:
+        lines += [
+            "",
+            "## Peer: sliding-window 1-NN over the training instances, on the same test images",
+            "",
+            "| | WWN, epoch %d | sliding-window 1-NN |" % last["epoch"],
+            "|---|---|---|",
+            f"| free viewing: recognition | {last['free']['recognition']:.1%} | {nearest['free']['recognition']:.1%} |",
+            f"| free viewing: position error | {last['free']['position_error_px']:.2f} px | "
+            f"{nearest['free']['position_error_px']:.2f} px |",
+            f"| position given: recognition | {last['position_given']['recognition']:.1%} | "
+            f"{nearest['position_given']['recognition']:.1%} |",
+            f"| type given: position error | {last['type_given']['position_error_px']:.2f} px | "
+            f"{nearest['type_given']['position_error_px']:.2f} px |",
+            "",
+            f"Storage: WWN {m['n_parameters']:,} weights; 1-NN {nearest['storage_elements']:,} instances, "
+            f"{nearest['n_parameters']:,} values. The 1-NN matches every instance at every position by masked "
+            f"normalised cross-correlation ({nearest['seconds']:.1f} s for the test set).",
+        ]
     if "seeds" in m:
         lines += ["", *_seeds_section(m["seeds"], last["epoch"])]
     if variants:
@@ -183,6 +203,10 @@ def summary(result: Result) -> Summary:
     cnn = m.get("baseline_cnn")
     if cnn:
         rows.append(("peer: two-head CNN, same stimuli", "—", f"{cnn['recognition']:.1%}, {cnn['position_error_px']:.2f} px"))
+    nearest = m.get("baseline_nearest")
+    if nearest:
+        rows.append(("peer: sliding-window 1-NN, same test images", "—",
+                     f"{nearest['free']['recognition']:.1%}, {nearest['free']['position_error_px']:.2f} px"))
     for name, v in (result.variants or {}).items():
         rows.append((f"variant: {name} ({v['epoch']} ep.)", "—",
                      f"{v['free']['recognition']:.1%}, {v['free']['position_error_px']:.2f} px"))

@@ -1,0 +1,144 @@
+"""A sliding-window 1-NN peer of the Where-What Network: where and what by the nearest stored instance.
+
+Every training instance is kept (its pixels and, with masks, its mask) and
+matched against the window at every position of a test image by masked
+zero-normalised cross-correlation (NCC): over the instance's mask ``m`` (the
+whole square without masks),
+
+    score(i, q) = sum_m t_i * w_q / (|t_i| * sqrt(sum_m w_q² - (sum_m w_q)² / |m|))
+
+with ``t_i`` the instance centred over its mask (zero outside it) and ``w_q``
+the window at position q (top-left corner, as the WWN's positions). The best
+(instance, position) pair over the image names the type (the instance's) and
+the position (free viewing); given the position, the best instance there
+names the type; given the type, the best position of that type's instances
+is the answer. Nothing is learned beyond storing: this is template matching
+with every training instance as a template, the nearest-neighbour reading of
+the task the WWN develops for.
+
+Storage: ``n_instances`` templates of ``object_size``² values (twice that
+with masks). Cost: three products of (windows, s²) by (s², instances) per
+image, in float32.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+__all__ = ["SlidingWindowNearest"]
+
+_FLAT = 1e-8
+"""A window whose variance under a mask is below this is flat there (float32 rounding of values near 1)."""
+
+_IMAGES_PER_BLOCK = 16
+"""Test images scored at a time (with 2 000 instances, 16 images x 400 windows of scores is 51 MB)."""
+
+
+class SlidingWindowNearest:
+    """Where and what by the nearest training instance, slid over the image (module docstring).
+
+    Parameters
+    ----------
+    object_size : int
+        Side of the instances (21).
+    """
+
+    def __init__(self, object_size: int = 21):
+        self.object_size = object_size
+
+    def fit(self, objects, masks=None) -> "SlidingWindowNearest":
+        """Store every instance of every type: ``objects`` one (s, s) image or (n, s, s) stack per type."""
+        from cortexdev.data.stimuli import _as_instances
+
+        stacks = _as_instances(objects, "objects")
+        s = self.object_size
+        if stacks[0].shape[1] != s:
+            raise ValueError(f"objects must be {s}×{s}, got {stacks[0].shape[1:]}")
+        mask_stacks = _as_instances(masks, "masks") if masks is not None else [np.ones_like(a) for a in stacks]
+        if len(mask_stacks) != len(stacks) or any(m.shape != o.shape for m, o in zip(mask_stacks, stacks)):
+            raise ValueError("masks must match objects entry by entry, shape for shape")
+        T = np.concatenate(stacks).reshape(-1, s * s)
+        M = (np.concatenate(mask_stacks).reshape(-1, s * s) > 0.5).astype(np.float64)
+        area = M.sum(axis=1)
+        if np.any(area < 2):
+            raise ValueError("every instance's mask must cover at least two pixels")
+        centred = (T - (T * M).sum(axis=1, keepdims=True) / area[:, None]) * M
+        norms = np.linalg.norm(centred, axis=1)
+        self.templates_ = np.divide(centred, norms[:, None], out=np.zeros_like(centred), where=norms[:, None] > 0)
+        self.masks_ = M
+        self.area_ = area
+        self.types_ = np.concatenate([np.full(len(a), t) for t, a in enumerate(stacks)]).astype(np.int64)
+        self.n_types_ = len(stacks)
+        self.masked_ = masks is not None
+        return self
+
+    @property
+    def storage_elements(self) -> int:
+        """Instances stored."""
+        return int(len(self.templates_))
+
+    @property
+    def n_parameters(self) -> int:
+        """Values stored: the templates, and the masks when there are masks."""
+        return int(self.templates_.size * (2 if self.masked_ else 1))
+
+    def scores(self, images) -> np.ndarray:
+        """NCC of every instance at every position, (n_images, n_positions², n_instances), float32."""
+        images = np.asarray(images, dtype=np.float64)
+        s = self.object_size
+        if images.ndim != 3 or images.shape[1] != images.shape[2] or images.shape[1] < s:
+            raise ValueError(f"images must have shape (n, side, side) with side >= {s}, got {images.shape}")
+        windows = sliding_window_view(images, (s, s), axis=(1, 2))
+        W = windows.reshape(len(images), -1, s * s)
+        # NCC ignores a constant added to the window: removing each window's mean keeps float32's sums exact enough.
+        W = (W - W.mean(axis=2, keepdims=True)).astype(np.float32)
+        T, M = self.templates_.T.astype(np.float32), self.masks_.T.astype(np.float32)
+        dot = W @ T
+        if self.masked_:
+            total, squares = W @ M, (W * W) @ M
+        else:  # one mask for all: the window statistics are the instances'
+            total = W.sum(axis=2, keepdims=True)
+            squares = (W * W).sum(axis=2, keepdims=True)
+        energy = np.maximum(squares - total * total / self.area_.astype(np.float32), 0.0)
+        flat = energy <= _FLAT * self.area_.astype(np.float32)  # no contrast under the mask: no match
+        return np.divide(dot, np.sqrt(energy), out=np.zeros_like(dot), where=~flat)
+
+    def predict(self, images, positions=None, types=None) -> tuple[np.ndarray, np.ndarray]:
+        """(positions (n, 2), types (n,)): free viewing, or with the position or the type given."""
+        images = np.asarray(images, dtype=np.float64)
+        n_pos = images.shape[1] - self.object_size + 1
+        out_positions = np.zeros((len(images), 2), dtype=np.int64)
+        out_types = np.zeros(len(images), dtype=np.int64)
+        for first in range(0, len(images), _IMAGES_PER_BLOCK):
+            block = slice(first, first + _IMAGES_PER_BLOCK)
+            S = self.scores(images[block])
+            if types is not None:
+                S = np.where(self.types_[None, None, :] == np.asarray(types)[block, None, None], S, -np.inf)
+            if positions is not None:
+                P = np.asarray(positions)[block]
+                at = S[np.arange(len(S)), P[:, 0] * n_pos + P[:, 1]]
+                out_types[block] = self.types_[np.argmax(at, axis=1)]
+                out_positions[block] = P
+                continue
+            flat = np.argmax(S.reshape(len(S), -1), axis=1)
+            where, which = np.divmod(flat, S.shape[2])
+            out_positions[block] = np.column_stack(np.divmod(where, n_pos))
+            out_types[block] = self.types_[which]
+        return out_positions, out_types
+
+    def evaluate(self, images, positions, types) -> dict:
+        """Recognition and position error (px) in the WWN's three attention modes (its ``evaluate``'s keys)."""
+        positions, types = np.asarray(positions), np.asarray(types)
+        free_positions, free_types = self.predict(images)
+        _, given_types = self.predict(images, positions=positions)
+        typed_positions, _ = self.predict(images, types=types)
+
+        def error(predicted):
+            return float(np.mean(np.linalg.norm(predicted - positions, axis=1)))
+
+        return {
+            "free": {"recognition": float(np.mean(free_types == types)), "position_error_px": error(free_positions)},
+            "position_given": {"recognition": float(np.mean(given_types == types))},
+            "type_given": {"position_error_px": error(typed_positions)},
+        }
