@@ -48,3 +48,19 @@ def test_its_own_instances_on_new_backgrounds_are_found_exactly(instances):
     assert scores["position_given"]["recognition"] == 1.0 and scores["type_given"]["position_error_px"] == 0.0
     with pytest.raises(ValueError, match="21×21"):
         SlidingWindowNearest().fit([rng.random((9, 9)), rng.random((9, 9))])
+
+
+def test_the_modes_agree_with_the_scores(instances):
+    objects, masks = instances
+    rng = np.random.default_rng(4)
+    images, positions, types = rng.random((20, 12, 12)), rng.integers(0, 4, (20, 2)), rng.integers(0, 2, 20)
+    peer = SlidingWindowNearest(object_size=9).fit(objects, masks)
+    S, kinds = peer.scores(images), peer.types_
+    free_positions, free_types = peer.predict(images)
+    _, given = peer.predict(images, positions=positions)
+    typed, _ = peer.predict(images, types=types)
+    for n in range(20):
+        q, i = np.unravel_index(np.argmax(S[n]), S[n].shape)
+        assert tuple(free_positions[n]) == divmod(q, 4) and free_types[n] == kinds[i]
+        assert given[n] == kinds[np.argmax(S[n, positions[n, 0] * 4 + positions[n, 1]])]
+        assert tuple(typed[n]) == divmod(int(np.argmax(np.where(kinds == types[n], S[n], -np.inf).max(axis=1))), 4)

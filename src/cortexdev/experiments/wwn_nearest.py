@@ -106,33 +106,42 @@ class SlidingWindowNearest:
 
     def predict(self, images, positions=None, types=None) -> tuple[np.ndarray, np.ndarray]:
         """(positions (n, 2), types (n,)): free viewing, or with the position or the type given."""
+        answers = self._answers(images, positions, types)
+        if positions is not None:
+            return np.asarray(positions, dtype=np.int64), answers["position_given"]
+        if types is not None:
+            return answers["type_given"], np.asarray(types, dtype=np.int64)
+        return answers["free"]
+
+    def _answers(self, images, positions=None, types=None) -> dict:
+        """Each mode's answers from one scoring of the images: "free" (positions, types); with ``positions``,
+        "position_given" (types); with ``types``, "type_given" (positions)."""
         images = np.asarray(images, dtype=np.float64)
-        n_pos = images.shape[1] - self.object_size + 1
-        out_positions = np.zeros((len(images), 2), dtype=np.int64)
-        out_types = np.zeros(len(images), dtype=np.int64)
-        for first in range(0, len(images), _IMAGES_PER_BLOCK):
+        n, n_pos = len(images), images.shape[1] - self.object_size + 1
+        free = (np.zeros((n, 2), dtype=np.int64), np.zeros(n, dtype=np.int64))
+        given_types, typed_positions = np.zeros(n, dtype=np.int64), np.zeros((n, 2), dtype=np.int64)
+        for first in range(0, n, _IMAGES_PER_BLOCK):
             block = slice(first, first + _IMAGES_PER_BLOCK)
             S = self.scores(images[block])
-            if types is not None:
-                S = np.where(self.types_[None, None, :] == np.asarray(types)[block, None, None], S, -np.inf)
+            rows = np.arange(len(S))
+            best = np.argmax(S.reshape(len(S), -1), axis=1)
+            where, which = np.divmod(best, S.shape[2])
+            free[0][block] = np.column_stack(np.divmod(where, n_pos))
+            free[1][block] = self.types_[which]
             if positions is not None:
                 P = np.asarray(positions)[block]
-                at = S[np.arange(len(S)), P[:, 0] * n_pos + P[:, 1]]
-                out_types[block] = self.types_[np.argmax(at, axis=1)]
-                out_positions[block] = P
-                continue
-            flat = np.argmax(S.reshape(len(S), -1), axis=1)
-            where, which = np.divmod(flat, S.shape[2])
-            out_positions[block] = np.column_stack(np.divmod(where, n_pos))
-            out_types[block] = self.types_[which]
-        return out_positions, out_types
+                given_types[block] = self.types_[np.argmax(S[rows, P[:, 0] * n_pos + P[:, 1]], axis=1)]
+            if types is not None:
+                S = np.where(self.types_[None, None, :] == np.asarray(types)[block, None, None], S, -np.inf)
+                where = np.argmax(S.reshape(len(S), -1), axis=1) // S.shape[2]
+                typed_positions[block] = np.column_stack(np.divmod(where, n_pos))
+        return {"free": free, "position_given": given_types, "type_given": typed_positions}
 
     def evaluate(self, images, positions, types) -> dict:
         """Recognition and position error (px) in the WWN's three attention modes (its ``evaluate``'s keys)."""
         positions, types = np.asarray(positions), np.asarray(types)
-        free_positions, free_types = self.predict(images)
-        _, given_types = self.predict(images, positions=positions)
-        typed_positions, _ = self.predict(images, types=types)
+        answers = self._answers(images, positions, types)
+        (free_positions, free_types), given_types = answers["free"], answers["position_given"]
 
         def error(predicted):
             return float(np.mean(np.linalg.norm(predicted - positions, axis=1)))
@@ -140,5 +149,5 @@ class SlidingWindowNearest:
         return {
             "free": {"recognition": float(np.mean(free_types == types)), "position_error_px": error(free_positions)},
             "position_given": {"recognition": float(np.mean(given_types == types))},
-            "type_given": {"position_error_px": error(typed_positions)},
+            "type_given": {"position_error_px": error(answers["type_given"])},
         }
