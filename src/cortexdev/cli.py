@@ -592,24 +592,46 @@ def navigation_drive(
     heading_merge: float = _HEADING_MERGE,
     heading_neighbors: int = _HEADING_NEIGHBORS,
     literal: bool = _LITERAL,
+    teach_rounds: int = typer.Option(
+        0, min=0, help="DAgger rounds before the drives: the agent drives new training tracks, the teacher labels "
+                       "every state and shares the control, the agent learns; the peers refit on the aggregate (0: none)."),
+    teach_tracks: int = typer.Option(2, min=1, help="Training tracks driven in each teaching round."),
+    teach_steps: int = typer.Option(1000, min=1, help="Step limit of each teaching drive."),
+    teach_beta: float = typer.Option(
+        0.5, min=0.0, max=1.0, help="The teacher's heading steers a step of round i with probability beta^i (0: the agent always)."),
+    teach_heading: str = typer.Option(
+        "aggregate", help="How the heading tree learns a round: aggregate (a new tree on every frame so far, through "
+                          "the covert level as it now is; chosen on seed 5) or incremental (the round's frames, partial_fit)."),
     seed: int = typer.Option(0, help="Seeds the tracks and the agent."),
+    seeds: str = typer.Option(
+        "", help="Comma-separated seeds (e.g. 5,6,7,8), in place of --seed: the whole job once per seed (tracks recorded, "
+                 "agent trained and taught, --drive-tracks unseen tracks driven); every track pooled: mean ± std, the "
+                 "worst track, each track; the figures and agent of the first seed. Empty: --seed alone."),
     workers: int = _WORKERS,
     scheduler: str = _SCHEDULER,
 ) -> None:
     """Closed loop: the agent trained on recorded tracks drives unseen ones, beside the teacher and the peers.
 
-    With --workers or --scheduler, each unseen track is a Dask task; each worker records and trains the drivers
-    itself, once (docs/sweeps.md).
+    With --workers or --scheduler, each seed of --seeds (or else each unseen track) is a Dask task; each worker
+    records and trains the drivers itself, once (docs/sweeps.md). Teaching rounds run in one process: with
+    --teach-rounds, only the seeds of --seeds can be tasks.
     """
     from cortexdev.experiments.navigation import Config
 
+    chosen = _seed_list(seeds)
     _check_sweep(workers, scheduler)
+    if teach_heading not in ("incremental", "aggregate"):
+        _fail("--teach-heading", f"expected incremental or aggregate, got {teach_heading!r}")
+    if teach_rounds and not chosen and (workers is not None or scheduler is not None):
+        _fail("--teach-rounds", "teaching rounds run in one process (each round's agent drives the next); "
+                                "drop --workers/--scheduler, or give --seeds to run one task per seed")
     _check_out(out)
     config = Config(n_tracks=tracks, n_steps=steps, seed=seed, table=False, n_drive_tracks=drive_tracks,
-                    drive_steps=drive_steps, cnn=cnn,
+                    drive_steps=drive_steps, cnn=cnn, teach_rounds=teach_rounds, teach_tracks=teach_tracks,
+                    teach_steps=teach_steps, teach_beta=teach_beta, teach_heading=teach_heading,
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
                                      heading_neighbors, literal))
-    _run_navigation(config, out, workers=workers, scheduler=scheduler)
+    _run_navigation(config, out, chosen, workers=workers, scheduler=scheduler)
 
 
 @app.command()

@@ -23,6 +23,20 @@ Closed loop (``n_drive_tracks`` > 0): the agent trained on all recorded tracks
 drives tracks it never saw, steering ``-gain * heading`` from its heading and
 the teacher's speed control; the teacher (no noise) drives the same tracks.
 
+Teaching in the closed loop (``teach_rounds`` > 0, :func:`teach`): DAgger
+(Ross, Gordon & Bagnell, AISTATS 2011) before the drives. In round i the
+agent drives ``teach_tracks`` new training tracks, the teacher's heading
+steering a step with probability beta_i = ``teach_beta`` ** i and the
+agent's otherwise; every state reached is labelled with the teacher's
+heading and boundary types, the agent learns the round's frames
+incrementally (``partial_fit``), and the peers are fitted on the aggregate,
+recording and every round's frames. The learning curve is the agent's mean
+reward on the unseen tracks before teaching and after each round.
+
+Over seeds (:func:`run_seeds`): the whole job once per seed, each recording,
+training, teaching and driving its own tracks; the unseen tracks of every
+seed pooled per driver (mean ± std, the worst track, each track).
+
 Per-frame timing is :func:`cortexdev.experiments.protocol.seconds_per_sample`;
 figures, report.md and the command-line summaries are
 :mod:`cortexdev.experiments.navigation_report`'s.
@@ -51,7 +65,7 @@ from cortexdev.navigation.agent import ATTEND_NEIGHBORS, BOUNDARY_TYPES, COVERT_
 from cortexdev.navigation.road import boundary_types
 
 __all__ = ["Config", "DISSERTATION", "PROTOCOLS", "LITERAL", "Result", "closed_loop", "drive_track", "run", "run_seeds",
-           "table_seed", "train_agents", "unseen_tracks"]
+           "closed_loop_drivers", "table_seed", "teach", "teaching_tracks", "train_agents", "unseen_tracks"]
 
 DISSERTATION = {
     "table_2_1": {
@@ -115,6 +129,21 @@ class Config:
     """Unseen tracks driven in closed loop (0: none)."""
     drive_steps: int = 1000
     """Step limit of a closed-loop drive."""
+    teach_rounds: int = 0
+    """DAgger rounds of teaching in the closed loop before the drives (0: the agent learns the recording alone)."""
+    teach_tracks: int = 2
+    """Training tracks the agent drives in each teaching round, new ones each round (:func:`teaching_tracks`)."""
+    teach_steps: int = 1000
+    """Step limit of a teaching drive."""
+    teach_beta: float = 0.5
+    """In teaching round i = 1, 2, ... the teacher's heading steers a step with probability ``teach_beta ** i``,
+    the agent's otherwise (the recording is round 0, the teacher alone); 0: the agent always steers."""
+    teach_heading: str = "aggregate"
+    """How the heading tree learns a teaching round: ``"incremental"``, the round's frames after the others
+    (``partial_fit``); ``"aggregate"``, a new heading tree on every frame so far (recording and rounds), read
+    through the covert level as the round left it, as the peers are refitted on the aggregate. The default was
+    chosen on seed 5 (docs/benchmarks.md): incrementally, the covert level's learning moves the road vectors
+    under the heading tree's older prototypes, and three rounds took the agent from 844 to 678."""
     steer_gain: float = 2.0
     """Steering per radian of heading, the teacher's and the agent's."""
     target_speed: float = 50.0
@@ -270,29 +299,152 @@ def closed_loop(agent, track_seeds, config: Config) -> dict:
     radians: the :class:`NavigationAgent` or a fitted baseline. Steering and
     speed control are the teacher's, so only the heading differs.
     """
-    from cortexdev.navigation.collect import TeacherDriver
     from cortexdev.navigation.env import RoadEnv
 
+    heading = None if agent is None else functools.partial(_predicted_heading, agent)
     env = RoadEnv(max_episode_steps=config.drive_steps)
-    teacher = TeacherDriver(config.steer_gain, config.target_speed)
-    drives = []
     try:
-        for seed in track_seeds:
-            observation, info = env.reset(seed=int(seed))
-            total, steps, done = 0.0, 0, False
-            while not done:
-                truth = dict(info["truth"])
-                if agent is not None:
-                    truth["heading"] = float(agent.predict(observation["view"][None], observation["path"][None])[0])
-                action, _ = teacher.act(truth)
-                observation, reward, terminated, truncated, info = env.step(action)
-                total, steps, done = total + reward, steps + 1, terminated or truncated
-            tiles = len(env.car_racing.track)
-            drives.append({"track_seed": int(seed), "reward": float(total), "steps": steps,
-                           "tiles_fraction": float(info["truth"]["tiles_visited"]) / tiles})
+        return _drive_summary([_drive(env, seed, heading, config) for seed in track_seeds])
     finally:
         env.close()
-    return _drive_summary(drives)
+
+
+def _predicted_heading(model, observation: dict, truth: dict) -> float:
+    """``model``'s heading (radians) for one observation of :class:`~cortexdev.navigation.env.RoadEnv`."""
+    return float(model.predict(observation["view"][None], observation["path"][None])[0])
+
+
+def _drive(env, track_seed: int, heading: Callable[[dict, dict], float] | None, config: Config,
+           frames: dict[str, list] | None = None) -> dict:
+    """One drive of ``track_seed``: the teacher's steering and speed control on ``heading(observation, truth)``
+    (None: the teacher's own heading); its reward, steps and visited tiles.
+
+    With ``frames`` (lists under ``view``, ``path``, ``edge_x``, ``heading``), each state reached is appended
+    to it with the teacher's heading: the labels of a teaching round.
+    """
+    from cortexdev.navigation.collect import TeacherDriver
+
+    teacher = TeacherDriver(config.steer_gain, config.target_speed)
+    observation, info = env.reset(seed=int(track_seed))
+    total, steps, done = 0.0, 0, False
+    while not done:
+        truth = dict(info["truth"])
+        if frames is not None:
+            for key, value in (("view", observation["view"]), ("path", observation["path"]),
+                               ("edge_x", truth["edge_x"]), ("heading", truth["heading"])):
+                frames[key].append(value)
+        if heading is not None:
+            truth["heading"] = heading(observation, truth)
+        action, _ = teacher.act(truth)
+        observation, reward, terminated, truncated, info = env.step(action)
+        total, steps, done = total + reward, steps + 1, terminated or truncated
+    tiles = len(env.car_racing.track)
+    return {"track_seed": int(track_seed), "reward": float(total), "steps": steps,
+            "tiles_fraction": float(info["truth"]["tiles_visited"]) / tiles}
+
+
+def _teaching_children(config: Config) -> list[list[np.random.SeedSequence]]:
+    """Each teaching round's ``SeedSequence`` children of ``config.seed``: after the recorded and the unseen tracks'."""
+    first = config.n_tracks + config.n_drive_tracks
+    children = np.random.SeedSequence(config.seed).spawn(first + config.teach_rounds * config.teach_tracks)[first:]
+    return [children[i:i + config.teach_tracks] for i in range(0, len(children), config.teach_tracks)]
+
+
+def teaching_tracks(config: Config) -> list[list[int]]:
+    """The seeds of each teaching round's tracks: children of ``config.seed`` after the recorded and the unseen
+    tracks' (:func:`unseen_tracks`), so never a track the agent is tested on."""
+    return [[int(child.generate_state(1)[0]) for child in children] for children in _teaching_children(config)]
+
+
+def _teaching_heading(agent, teacher_steers, observation: dict, truth: dict) -> float:
+    """A teaching step's heading: the teacher's where the next of ``teacher_steers`` (an iterator of bools) is
+    True, the agent's otherwise."""
+    return float(truth["heading"]) if next(teacher_steers) else _predicted_heading(agent, observation, truth)
+
+
+def _relearn_heading(agent: NavigationAgent, tracks: list[dict]) -> None:
+    """Replace ``agent``'s heading tree by a new one taught ``tracks`` in order (steps 7-10), each frame's road
+    vector read through the covert level as it is now."""
+    agent.reset_overt()
+    for track in tracks:
+        agent.learn_overt(agent.locate(track["view"]), track["path"], track["heading"])
+
+
+def teach(agents: dict[str, NavigationAgent], tracks: list[dict], config: Config,
+          evaluate: Callable[[NavigationAgent], dict],
+          stage: Callable[[str], None] = lambda description: None) -> tuple[list[dict], dict]:
+    """DAgger (Ross, Gordon & Bagnell 2011): ``config.teach_rounds`` rounds of driving, labelling and learning.
+
+    Round i = 1..N: the LBIHDR agent drives the round's tracks (:func:`teaching_tracks`,
+    ``config.teach_steps`` steps at most); at each step the teacher's heading steers
+    with probability beta_i = ``config.teach_beta ** i`` (draws from a generator
+    seeded by the track's ``SeedSequence`` child), the agent's otherwise. Every
+    state reached is labelled with the teacher's heading and the boundary types of
+    its edges. After the round, every agent of ``agents`` that drives (the LBIHDR
+    agent and, where trained, the literal one) learns the round's frames in place:
+    the covert level from the boundary types' rewards (``covert_epochs`` passes),
+    the heading tree as ``config.teach_heading`` says, the teacher imposing his
+    heading where the retrieved one is off by more than ``heading_tolerance``:
+    ``"incremental"``, one :meth:`~NavigationAgent.partial_fit` per track;
+    ``"aggregate"``, a new heading tree taught the recorded ``tracks`` and every
+    round's frames, on the road vectors of the covert level as it now is (the
+    incremental tree keeps the road vectors its prototypes were learned on,
+    which the covert level's later learning moves).
+
+    ``evaluate(agent)`` is a :func:`closed_loop` summary of the agent on the unseen
+    tracks; it is called before the first round and after each one.
+
+    Returns the teaching frames (one dict a track driven, with the recorded tracks'
+    keys ``view``, ``path``, ``edge_x``, ``heading``) and ``{"rounds": [...],
+    "curve": [...]}``: per round its beta, its frames, the frames of its heading
+    learning where the teacher imposed the heading on the LBIHDR agent (the
+    round's, or with ``"aggregate"`` every frame so far), and its drives (with the
+    steps the agent steered); per point of the curve the teaching frames learned
+    so far and the evaluation's summary.
+    """
+    from cortexdev.navigation.env import RoadEnv
+
+    agent = agents["LBIHDR"]
+    learners = [agents[name] for name in ("LBIHDR", "LBIHDR" + LITERAL_SUFFIX) if name in agents]
+    stage("teaching: the agent on the unseen tracks before teaching")
+    curve = [{"round": 0, "teaching_frames": 0, **evaluate(agent)}]
+    frames, rounds = [], []
+    env = RoadEnv(max_episode_steps=config.teach_steps)
+    try:
+        for i, children in enumerate(_teaching_children(config), start=1):
+            beta = config.teach_beta ** i
+            stage(f"teaching round {i}/{config.teach_rounds}: beta {beta:.3g}, {len(children)} training tracks")
+            drives, driven = [], []
+            for child in children:
+                teacher_steers = np.random.default_rng(child).random(config.teach_steps) < beta
+                heading = functools.partial(_teaching_heading, agent, iter(teacher_steers))
+                track = {key: [] for key in ("view", "path", "edge_x", "heading")}
+                drive = _drive(env, int(child.generate_state(1)[0]), heading, config, track)
+                drives.append({**drive, "agent_steps": int(np.count_nonzero(~teacher_steers[:drive["steps"]]))})
+                driven.append({key: np.asarray(value, dtype=np.uint8 if key == "view" else np.float32)
+                               for key, value in track.items()})
+            frames += driven
+            incremental = config.teach_heading == "incremental"
+            imposed = agent.imposed_ if incremental else 0
+            for learner in learners:
+                if incremental:
+                    for track in driven:
+                        learner.partial_fit(track["view"], track["path"],
+                                            boundary_types(track["edge_x"], learner.n_types), track["heading"])
+                    continue
+                for _ in range(learner.covert_epochs):
+                    for track in driven:
+                        learner.learn_covert(track["view"], boundary_types(track["edge_x"], learner.n_types))
+                _relearn_heading(learner, tracks + frames)
+            n_frames = sum(len(track["heading"]) for track in driven)
+            heading_frames = n_frames if incremental else sum(len(track["heading"]) for track in tracks + frames)
+            rounds.append({"round": i, "beta": beta, "frames": n_frames, "heading_frames": heading_frames,
+                           "imposed": int(agent.imposed_ - imposed), "drives": drives})
+            stage(f"teaching round {i}/{config.teach_rounds}: the agent on the unseen tracks")
+            curve.append({"round": i, "teaching_frames": curve[-1]["teaching_frames"] + n_frames, **evaluate(agent)})
+    finally:
+        env.close()
+    return frames, {"rounds": rounds, "curve": curve}
 
 
 def _drive_summary(drives: list[dict]) -> dict:
@@ -401,6 +553,23 @@ def _drive_line(drives: dict) -> str:
     return ", ".join(f"{name} {row['reward']:.0f}" for name, row in rewards.items())
 
 
+def _check_teaching(config: Config, on_cluster: bool) -> None:
+    """ValueError unless the teaching settings are valid and the run drives on this process (:func:`teach`)."""
+    for name in ("teach_rounds", "teach_tracks", "teach_steps"):
+        value, low = getattr(config, name), 0 if name == "teach_rounds" else 1
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
+    if isinstance(config.teach_beta, bool) or not isinstance(config.teach_beta, (int, float)) or not 0 <= config.teach_beta <= 1:
+        raise ValueError(f"teach_beta must be a number in [0, 1], got {config.teach_beta!r}")
+    if config.teach_heading not in ("incremental", "aggregate"):
+        raise ValueError(f"teach_heading must be 'incremental' or 'aggregate', got {config.teach_heading!r}")
+    if config.teach_rounds and not config.n_drive_tracks:
+        raise ValueError(f"teach_rounds={config.teach_rounds} teaches the agent for the closed loop: n_drive_tracks must be > 0")
+    if config.teach_rounds and on_cluster:
+        raise ValueError("teaching rounds run in one process (each round's agent drives the next): drive them without "
+                         "workers or a scheduler, or spread seeds over them (run_seeds)")
+
+
 def unseen_tracks(config: Config) -> list[int]:
     """The seeds of the closed loop's unseen tracks: children of ``config.seed`` after the recorded tracks'."""
     children = np.random.SeedSequence(config.seed).spawn(config.n_tracks + config.n_drive_tracks)
@@ -428,8 +597,9 @@ def run(config: Config = Config(), progress: Progress | None = None, *, workers:
 
     if config.table and not 0 < config.n_test_tracks < config.n_tracks:
         raise ValueError(f"n_test_tracks must be in 1..n_tracks-1 = {config.n_tracks - 1}, got {config.n_test_tracks}")
-    start = time.perf_counter()
     on_cluster = bool(config.n_drive_tracks) and (workers is not None or scheduler is not None)
+    _check_teaching(config, on_cluster)
+    start = time.perf_counter()
     # Drive tasks record the tracks themselves: the client records them only for the table.
     tracks = _load(config, stage) if config.table or not on_cluster else None
     metrics: dict = {"config": asdict(config), "frames": None if tracks is None else int(sum(len(t["heading"]) for t in tracks)),
@@ -466,11 +636,19 @@ def run(config: Config = Config(), progress: Progress | None = None, *, workers:
             stage("training the agent on every recorded frame")
             agents = train_agents(tracks, config)
         unseen = unseen_tracks(config)
-        stage(f"closed loop: agent on {len(unseen)} unseen tracks")
-        agent_drive = closed_loop(agents["LBIHDR"], unseen, config)
+        learned = tracks
+        if config.teach_rounds:
+            taught, metrics["teaching"] = teach(agents, tracks, config, lambda agent: closed_loop(agent, unseen, config),
+                                                stage)
+            learned = tracks + taught
+            metrics["teaching"]["tracks"] = teaching_tracks(config)
+            agent_drive = _drive_summary(metrics["teaching"]["curve"][-1]["drives"])
+        else:
+            stage(f"closed loop: agent on {len(unseen)} unseen tracks")
+            agent_drive = closed_loop(agents["LBIHDR"], unseen, config)
         stage("closed loop: teacher on the same tracks")
         metrics["closed_loop"] = {"agent": agent_drive, "teacher": closed_loop(None, unseen, config),
-                                  "peers": _drive_peers(tracks, unseen, config, stage), "target_mean_reward": 700}
+                                  "peers": _drive_peers(learned, unseen, config, stage), "target_mean_reward": 700}
         if "LBIHDR" + LITERAL_SUFFIX in agents:
             stage("closed loop: the literal agent")
             metrics["closed_loop"]["agent_literal"] = closed_loop(agents["LBIHDR" + LITERAL_SUFFIX], unseen, config)
@@ -485,25 +663,31 @@ def run_seeds(config: Config, seeds: list[int], out, progress: Progress | None =
 
     Returns the first seed's run, as :func:`run` with that seed gives it (its
     agent saved by the task to ``out/agent.safetensors`` and loaded; on an
-    existing cluster ``out`` must be a folder the workers can write), whose
-    metrics gain ``"seeds"``: per method and protocol of Table 2.1 the RMS
-    heading error of each seed and their mean and std (``numpy.std``).
+    existing cluster ``out`` must be a folder the workers can write). With
+    ``config.table``, its metrics gain ``"seeds"``: per method and protocol of
+    Table 2.1 the RMS heading error of each seed and their mean and std
+    (``numpy.std``); with ``config.n_drive_tracks``, ``"closed_loop_seeds"``:
+    every seed's unseen tracks pooled per driver (:func:`_drives_over_seeds`).
     """
     seeds = [int(seed) for seed in seeds]
     if not seeds or len(set(seeds)) != len(seeds):
         raise ValueError(f"seeds must be distinct integers, at least one, got {seeds!r}")
-    if not config.table:
-        raise ValueError("seeds repeat Table 2.1: config.table must be True")
+    if not config.table and not config.n_drive_tracks:
+        raise ValueError("seeds repeat Table 2.1 or the closed loop: config.table must be True or n_drive_tracks > 0")
+    _check_teaching(config, on_cluster=False)
     agent_path = Path(out) / "agent.safetensors"
     agent_path.parent.mkdir(parents=True, exist_ok=True)
     tasks = [{"config": config, "seed": seed, "agent_path": str(agent_path) if i == 0 else None}
              for i, seed in enumerate(seeds)]
     runs = run_tasks(table_seed, tasks, workers=workers, scheduler=scheduler, progress=progress,
-                     description="Table 2.1 per seed", label=lambda task: f"seed {task['seed']}",
-                     summarize=_table_line, echo=echo)
-    first = runs[0]
-    metrics = dict(first.metrics, seeds=_over_seeds(seeds, [r.metrics["table_2_1"] for r in runs]))
-    return replace(first, metrics=metrics, agent=io.load(agent_path))
+                     description="Table 2.1 per seed" if config.table else "closed loop per seed",
+                     label=lambda task: f"seed {task['seed']}", summarize=_seed_line, echo=echo)
+    metrics = dict(runs[0].metrics)
+    if config.table:
+        metrics["seeds"] = _over_seeds(seeds, [r.metrics["table_2_1"] for r in runs])
+    if config.n_drive_tracks:
+        metrics["closed_loop_seeds"] = _drives_over_seeds(seeds, [r.metrics for r in runs])
+    return replace(runs[0], metrics=metrics, agent=io.load(agent_path))
 
 
 def table_seed(config: Config, seed: int, agent_path: str | None = None) -> Result:
@@ -513,6 +697,36 @@ def table_seed(config: Config, seed: int, agent_path: str | None = None) -> Resu
     if agent_path is not None:
         io.save(result.agent, agent_path)
     return replace(result, agent=None)
+
+
+def closed_loop_drivers(closed: dict) -> dict[str, dict]:
+    """The drivers of a ``closed_loop`` entry of the metrics that drove (a peer that could not run left out), each
+    one's :func:`closed_loop` summary, under the names ``agent``, ``agent_literal``, ``teacher`` and the peers'."""
+    drivers = {"agent": closed["agent"], **({"agent_literal": closed["agent_literal"]} if "agent_literal" in closed else {}),
+               "teacher": closed["teacher"]}
+    return {**drivers, **{name: row for name, row in closed["peers"].items() if "drives" in row}}
+
+
+def _drives_over_seeds(seeds: list[int], runs: list[dict]) -> dict:
+    """Each seed's unseen tracks pooled, per driver: each track (its seed, track seed, reward, steps and visited
+    tiles), the mean and std (``numpy.std``) of the reward over all of them, the mean visited tiles and the worst
+    track; with teaching, the learning curve pooled: per round the mean teaching frames of a seed and the mean reward."""
+    pooled = {}
+    for name in closed_loop_drivers(runs[0]["closed_loop"]):
+        tracks = [{"seed": seed, **drive} for seed, run_metrics in zip(seeds, runs)
+                  for drive in closed_loop_drivers(run_metrics["closed_loop"])[name]["drives"]]
+        rewards = np.array([track["reward"] for track in tracks])
+        pooled[name] = {"mean_reward": float(rewards.mean()), "std_reward": float(rewards.std()),
+                        "mean_tiles_fraction": float(np.mean([track["tiles_fraction"] for track in tracks])),
+                        "worst": tracks[int(np.argmin(rewards))], "tracks": tracks}
+    result = {"seeds": list(seeds), "n_tracks": len(pooled["agent"]["tracks"]), "drivers": pooled}
+    if "teaching" in runs[0]:
+        curves = [run_metrics["teaching"]["curve"] for run_metrics in runs]
+        result["teaching_curve"] = [
+            {"round": points[0]["round"], "teaching_frames": float(np.mean([p["teaching_frames"] for p in points])),
+             "mean_reward": float(np.mean([d["reward"] for p in points for d in p["drives"]]))}
+            for points in zip(*curves)]
+    return result
 
 
 def _over_seeds(seeds: list[int], tables: list[dict]) -> dict:
@@ -528,7 +742,14 @@ def _over_seeds(seeds: list[int], tables: list[dict]) -> dict:
     return {"seeds": list(seeds), "rms_deg": methods}
 
 
-def _table_line(result: Result) -> str:
-    """A seed task's line: LBIHDR's and IHDR's RMS heading error on the held-out tracks."""
-    methods = result.metrics["table_2_1"]["held_out_tracks"]["methods"]
-    return ", ".join(f"{name} {methods[name]['rms_deg']:.2f}°" for name in HEADING_TREES) + " on held-out tracks"
+def _seed_line(result: Result) -> str:
+    """A seed task's line: LBIHDR's and IHDR's RMS heading error on the held-out tracks, each driver's mean reward."""
+    parts = []
+    if "table_2_1" in result.metrics:
+        methods = result.metrics["table_2_1"]["held_out_tracks"]["methods"]
+        parts.append(", ".join(f"{name} {methods[name]['rms_deg']:.2f}°" for name in HEADING_TREES) + " on held-out tracks")
+    if "closed_loop" in result.metrics:
+        drivers = closed_loop_drivers(result.metrics["closed_loop"])
+        parts.append(", ".join(f"{name} {row['mean_reward']:.0f}" for name, row in drivers.items())
+                     + f" on {len(drivers['agent']['drives'])} unseen tracks")
+    return "; ".join(parts)

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cortexdev import io
-from cortexdev.experiments.navigation import PROTOCOLS
+from cortexdev.experiments.navigation import PROTOCOLS, closed_loop_drivers
 from cortexdev.experiments.summary import Summary
 from cortexdev.viz import plt
 
@@ -17,7 +17,8 @@ if TYPE_CHECKING:
     from cortexdev.experiments.navigation import Result
     from cortexdev.navigation import convergence
 
-__all__ = ["write", "report", "summary", "collect_summary", "table_figure", "held_out_figure", "convergence_figure"]
+__all__ = ["write", "report", "summary", "collect_summary", "table_figure", "held_out_figure", "convergence_figure",
+           "teaching_figure"]
 
 
 def write(result: Result, out_dir) -> dict[str, Path]:
@@ -36,6 +37,8 @@ def write(result: Result, out_dir) -> dict[str, Path]:
         paths["held_out"] = _save(held_out_figure(result.held_out), out / "held_out_headings.png")
     if result.convergence is not None:
         paths["convergence"] = _save(convergence_figure(result.convergence), out / "convergence.png")
+    if "teaching" in m:
+        paths["teaching"] = _save(teaching_figure(m), out / "teaching_curve.png")
     paths["report"].write_text(report(m))
     return paths
 
@@ -79,6 +82,32 @@ def convergence_figure(c: convergence.Result):
     axes[2].plot(np.arange(1, len(cumulative) + 1), c.topk_trace.draws[:12], "+k")
     axes[2].set(title="Fig. 2.11a: Boltzmann ranges", xlabel="visit", ylabel="cumulative p")
     axes[0].legend([f"a{i + 1}" for i in range(c.top1_trace.q_values.shape[1])], fontsize=7)
+    return fig
+
+
+def teaching_figure(m: dict):
+    """The learning curve of teaching in the closed loop: mean reward on the unseen tracks against teaching frames.
+
+    The agent before teaching and after each round; the teacher's level and the peers fitted on every frame at the
+    last round's frames. Pooled over seeds where ``m`` has them (``closed_loop_seeds``), else the one seed's.
+    """
+    pooled = m.get("closed_loop_seeds")
+    if pooled is not None:
+        curve, drivers = pooled["teaching_curve"], pooled["drivers"]
+        title = f"{pooled['n_tracks']} unseen tracks of seeds {', '.join(map(str, pooled['seeds']))}"
+    else:
+        curve, drivers = m["teaching"]["curve"], closed_loop_drivers(m["closed_loop"])
+        title = f"{len(drivers['agent']['drives'])} unseen tracks, seed {m['config']['seed']}"
+    frames = [point["teaching_frames"] for point in curve]
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    ax.plot(frames, [point["mean_reward"] for point in curve], "o-", lw=2, label="agent (LBIHDR)")
+    ax.axhline(drivers["teacher"]["mean_reward"], color="k", ls="--", lw=1, label="teacher (no noise)")
+    for name, row in drivers.items():
+        if name not in ("agent", "teacher"):
+            ax.plot(frames[-1], row["mean_reward"], "s", label=f"{name}, every frame")
+    ax.set(xlabel="teaching frames learned (beyond the recording)", ylabel="mean reward on unseen tracks",
+           title=f"Teaching in the closed loop (DAgger): {title}")
+    ax.legend(fontsize=7)
     return fig
 
 
@@ -152,9 +181,70 @@ def report(m: dict) -> str:
         for name, row in cl.get("peers", {}).items():
             lines.append(f"| {name}, trained on the same frames | {row['status']} | |" if "status" in row else
                          f"| {name}, trained on the same frames | {row['mean_reward']:.0f} | {row['mean_tiles_fraction']:.1%} |")
+        if "teaching" in m:
+            lines += ["", f"The agents after {c['teach_rounds']} rounds of teaching in the closed loop (below); the peers "
+                          "fitted on the recording and the teaching frames."]
         lines += ["", "Every driver steers with the teacher's gain and speed control; only the heading differs.",
                   "", f"Target of the issue: mean reward >= {cl['target_mean_reward']}.", ""]
+        lines += _per_track_table(closed_loop_drivers(cl), [d["track_seed"] for d in cl["agent"]["drives"]])
+    if "teaching" in m:
+        lines += _teaching_section(m["teaching"], c)
+    if "closed_loop_seeds" in m:
+        lines += _closed_loop_seeds_section(m["closed_loop_seeds"])
     return "\n".join(lines)
+
+
+def _per_track_table(drivers: dict, labels: list) -> list[str]:
+    """Reward and visited tiles of each driver on each track (``labels``: one a track, in drive order)."""
+    lines = ["| track | " + " | ".join(drivers) + " |", "|---|" + "---|" * len(drivers)]
+    for i, label in enumerate(labels):
+        lines.append(f"| {label} | " + " | ".join(
+            f"{row['drives'][i]['reward']:.0f} ({row['drives'][i]['tiles_fraction']:.0%})" for row in drivers.values()) + " |")
+    return lines + ["", "Reward (tiles visited) per track.", ""]
+
+
+def _teaching_section(teaching: dict, c: dict) -> list[str]:
+    """Teaching in the closed loop (``navigation drive --teach-rounds``): each round and the learning curve."""
+    lines = ["## Teaching in the closed loop (DAgger)\n",
+             f"{c['teach_rounds']} round(s) of {c['teach_tracks']} new training track(s) ({c['teach_steps']}-step limit); in "
+             f"round i the teacher's heading steers a step with probability {c['teach_beta']}^i, the agent's otherwise; "
+             "every state reached is labelled with the teacher's heading and boundary types and learned after the "
+             "round: the covert level on the round's frames, the heading tree "
+             + ("on the round's frames (partial_fit)" if c.get("teach_heading", "incremental") == "incremental" else
+                "anew on every frame so far (the aggregate), read through the covert level as the round left it")
+             + "; the peers are fitted on the recording and every round's frames. "
+             "Figure: `teaching_curve.png`.\n",
+             "| round | beta | frames | steps the agent steered | heading imposed (of the frames the tree learned) | teaching drives (reward) | "
+             "teaching frames so far | mean reward on the unseen tracks |", "|---|---|---|---|---|---|---|---|"]
+    curve = teaching["curve"]
+    lines.append(f"| 0 (recording only) | 1 | | | | | 0 | {curve[0]['mean_reward']:.0f} |")
+    for row, point in zip(teaching["rounds"], curve[1:]):
+        agent_steps = sum(d["agent_steps"] for d in row["drives"])
+        rewards = ", ".join(f"{d['reward']:.0f}" for d in row["drives"])
+        lines.append(f"| {row['round']} | {row['beta']:.3g} | {row['frames']} | {agent_steps / max(row['frames'], 1):.0%} | "
+                     f"{row['imposed'] / max(row['heading_frames'], 1):.0%} | {rewards} | {point['teaching_frames']} | "
+                     f"{point['mean_reward']:.0f} |")
+    return lines + [""]
+
+
+def _closed_loop_seeds_section(pooled: dict) -> list[str]:
+    """The closed loop over seeds (``navigation drive --seeds``): every unseen track pooled, per driver."""
+    drivers = pooled["drivers"]
+    lines = [f"## Closed loop over seeds {', '.join(map(str, pooled['seeds']))}: {pooled['n_tracks']} unseen tracks\n",
+             "Each seed records its own tracks, trains (and teaches) its own agent and peers, and drives its own unseen "
+             "tracks; the tracks of every seed pooled. Reward mean ± std (population std) over the tracks.\n",
+             "| driver | mean reward | worst track (seed, track): reward, tiles | tiles visited |", "|---|---|---|---|"]
+    for name, row in drivers.items():
+        worst = row["worst"]
+        lines.append(f"| {name} | {row['mean_reward']:.0f} ± {row['std_reward']:.0f} | {worst['seed']}, "
+                     f"{worst['track_seed']}: {worst['reward']:.0f}, {worst['tiles_fraction']:.0%} | "
+                     f"{row['mean_tiles_fraction']:.1%} |")
+    lines.append("")
+    if "teaching_curve" in pooled:
+        lines += ["Learning curve pooled over the seeds (mean teaching frames of a seed: mean reward): " + ", ".join(
+            f"{point['teaching_frames']:.0f}: {point['mean_reward']:.0f}" for point in pooled["teaching_curve"]) + ".", ""]
+    labels = [f"{track['seed']}, {track['track_seed']}" for track in drivers["agent"]["tracks"]]
+    return lines + _per_track_table({name: {"drives": row["tracks"]} for name, row in drivers.items()}, labels)
 
 
 def _mean_std(entry: dict) -> str:
@@ -200,6 +290,15 @@ def summary(result: Result) -> Summary:
                       for name, row in cl.get("peers", {}).items())
             + (f", literal agent {cl['agent_literal']['mean_reward']:.0f}" if "agent_literal" in cl else "")
         )
+    if "teaching" in m:
+        curve = m["teaching"]["curve"]
+        notes.append("teaching in the closed loop, agent's mean reward on the unseen tracks against teaching frames: "
+                     + ", ".join(f"{point['teaching_frames']}: {point['mean_reward']:.0f}" for point in curve))
+    if "closed_loop_seeds" in m:
+        pooled = m["closed_loop_seeds"]
+        notes.append(f"over seeds {', '.join(map(str, pooled['seeds']))} ({pooled['n_tracks']} unseen tracks): " + ", ".join(
+            f"{name} {row['mean_reward']:.0f} ± {row['std_reward']:.0f} (worst {row['worst']['reward']:.0f})"
+            for name, row in pooled["drivers"].items()))
     columns = ("method", "resubstitution", "1 in 6", "held-out tracks", "test ms/frame")
     return Summary("Table 2.1 on CarRacing: heading RMS error (°)", columns, rows, notes)
 

@@ -294,6 +294,13 @@ class NavigationAgent(BaseEstimator):
             self.heading_.partial_fit(x, [target])
         return self
 
+    def reset_overt(self) -> "NavigationAgent":
+        """Forget the overt level (the heading tree and its count of imposed headings), keep the covert level:
+        the next :meth:`learn_overt` starts a new heading tree, as the first one did."""
+        for name in ("heading_", "imposed_"):
+            vars(self).pop(name, None)
+        return self
+
     def covert_act(self, view) -> np.ndarray:
         """Steps 1-3 on one view (80, 160, 3) uint8: per window, queue, update the tree, choose a boundary type.
 
