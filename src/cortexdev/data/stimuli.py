@@ -8,10 +8,10 @@ import numpy as np
 
 from cortexdev._checks import is_int
 
-__all__ = ["where_what_stimuli", "fashion_objects"]
+__all__ = ["where_what_stimuli", "fashion_objects", "object_stacks"]
 
 
-def _as_instances(items, name: str) -> list[np.ndarray]:
+def object_stacks(items, name: str) -> list[np.ndarray]:
     """Each type as a stack (n_instances, s, s) of float images."""
     if isinstance(items, np.ndarray) and items.ndim in (3, 4):
         items = list(items)
@@ -75,10 +75,10 @@ def where_what_stimuli(
     backgrounds : (N,) int64
         Only with ``return_backgrounds``: the index into ``backgrounds`` of each image's photograph.
     """
-    stacks = _as_instances(objects, "objects")
+    stacks = object_stacks(objects, "objects")
     mask_stacks = None
     if masks is not None:
-        mask_stacks = _as_instances(masks, "masks")
+        mask_stacks = object_stacks(masks, "masks")
         if len(mask_stacks) != len(stacks) or any(m.shape != o.shape for m, o in zip(mask_stacks, stacks)):
             raise ValueError("masks must match objects entry by entry, shape for shape")
     s = stacks[0].shape[1]

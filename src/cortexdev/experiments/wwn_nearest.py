@@ -26,6 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from cortexdev.data.stimuli import object_stacks
+
 __all__ = ["SlidingWindowNearest"]
 
 _FLAT = 1e-8
@@ -49,13 +51,11 @@ class SlidingWindowNearest:
 
     def fit(self, objects, masks=None) -> "SlidingWindowNearest":
         """Store every instance of every type: ``objects`` one (s, s) image or (n, s, s) stack per type."""
-        from cortexdev.data.stimuli import _as_instances
-
-        stacks = _as_instances(objects, "objects")
+        stacks = object_stacks(objects, "objects")
         s = self.object_size
         if stacks[0].shape[1] != s:
             raise ValueError(f"objects must be {s}×{s}, got {stacks[0].shape[1:]}")
-        mask_stacks = _as_instances(masks, "masks") if masks is not None else [np.ones_like(a) for a in stacks]
+        mask_stacks = object_stacks(masks, "masks") if masks is not None else [np.ones_like(a) for a in stacks]
         if len(mask_stacks) != len(stacks) or any(m.shape != o.shape for m, o in zip(mask_stacks, stacks)):
             raise ValueError("masks must match objects entry by entry, shape for shape")
         T = np.concatenate(stacks).reshape(-1, s * s)
