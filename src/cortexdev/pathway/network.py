@@ -105,8 +105,8 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
         ``sparse_coding=False``; "auto" pools square images of side at least
         ``POOLED_SIDE`` (10) and leaves other samples as they are; False is
         the dissertation's layer 2 on the features. On validation splits of
-        training data it adds 1.8 points on the MNIST subset, 5.1 on
-        Fashion-MNIST and 4.8-7.8 on scene windows (docs/design-notes.md).
+        training data it adds 1.8 points on the MNIST subset, 3.0 on
+        Fashion-MNIST and 4.8-6.2 on scene windows (docs/design-notes.md).
     top_down : bool, default True
         Layer 2 gets top-down input from the motor; off means alpha = 0 and no
         top-down weights.
@@ -226,7 +226,7 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             value = getattr(self, name)
             if not (isinstance(value, str) and value == "auto") and not isinstance(value, (bool, np.bool_)):
                 raise TypeError(f"{name} must be a bool or 'auto', got {value!r}")
-        if self.pooled is True and self.sparse_coding:
+        if self._pooled_forced() and self.sparse_coding:
             raise ValueError("pooled=True and sparse_coding=True are two layer 1s: choose one")
         for name in ("sparse_coding", "top_down", "tied_weights"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
@@ -270,15 +270,19 @@ class SensorimotorPathway(ClassifierMixin, BaseEstimator):
             if not square:
                 raise ValueError(f"sparse coding reads square windows, flattened: got {n_features} features, not a square")
             return SparseCoder(window_size=side)
-        if self.pooled is True:
+        if self._pooled_forced():
             if not square:
                 raise ValueError(f"pooled=True reads square images, flattened: got {n_features} features, not a square")
             if side < PooledCoder().bank.patch_size:
                 raise ValueError(f"pooled=True needs images of side at least 5, got {side}")
             return PooledCoder(window_size=side)
-        if self.pooled == "auto" and square and side >= POOLED_SIDE:
+        if isinstance(self.pooled, str) and square and side >= POOLED_SIDE:
             return PooledCoder(window_size=side)
         return None
+
+    def _pooled_forced(self) -> bool:
+        """``pooled`` is True (a bool or numpy bool), not "auto"."""
+        return not isinstance(self.pooled, str) and bool(self.pooled)
 
     def _code(self, X) -> np.ndarray:
         """Layer 1's output for validated features X: sparse or pooled codes, or X itself (centred with ``centre``)."""
