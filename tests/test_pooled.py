@@ -136,3 +136,16 @@ def test_pathway_refuses_pooling_it_cannot_do_and_changes_nothing():
     with pytest.raises(ValueError, match="square images"):
         SensorimotorPathway(pooled=True).fit(np.zeros((4, 30)) + np.arange(30), [0, 1, 0, 1])
     assert small_filter_bank().weights_.shape == (32, 24)  # every one of the 32 filters, in 24 whitened dimensions
+
+
+def test_a_coder_with_its_own_bank_round_trips_without_pickle(tmp_path):
+    from cortexdev.data import natural_images
+    from cortexdev.pathway.filters import develop_filters
+
+    bank, _ = develop_filters(natural_images("train"), n_neurons=8, patch_size=3, n_samples=5_000, min_updates=0)
+    coder = PooledCoder(bank, grid=4, window_size=12)
+    io.save(coder, tmp_path / "coder.safetensors")
+    loaded = io.load(tmp_path / "coder.safetensors")
+    X = np.random.default_rng(5).random((3, 144))
+    assert loaded.get_params()["grid"] == 4 and loaded.transform(X).shape == (3, 16 * 8)
+    np.testing.assert_array_equal(loaded.transform(X), coder.transform(X))
