@@ -107,6 +107,7 @@ LEARNER_MODULES = (
     "cortexdev.navigation.agent",
     "cortexdev.pathway.filters",
     "cortexdev.pathway.network",
+    "cortexdev.pathway.pooled",
     "cortexdev.pathway.sparse",
     "cortexdev.plasticity",
     "cortexdev.tree.estimators",
