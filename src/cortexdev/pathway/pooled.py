@@ -64,7 +64,7 @@ def small_filter_bank(patch_size: int = 5, n_filters: int = 32, n_samples: int =
                       random_state: int = 0) -> FilterBank:
     """``n_filters`` filters of ``patch_size``² pixels developed from the training photographs (§4.5.1).
 
-    Developed on first use (about 2 s for 5×5 on one core) and kept for the
+    Developed on first use (about 3 s for 5×5 on one core) and kept for the
     rest of the process; every filter is kept (each wins thousands of the
     200 000 patches).
     """
