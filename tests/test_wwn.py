@@ -455,7 +455,7 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
 def test_classes_of_instances_from_sub_folders_hold_out_a_fifth(tmp_path):
     from skimage.io import imsave
 
-    from cortexdev.experiments.wwn import instance_based, load_objects
+    from cortexdev.experiments.wwn import load_objects
 
     rng = np.random.default_rng(0)
     for name, n in (("ankle boot", 11), ("bag", 5), ("single", 1)):
@@ -467,7 +467,7 @@ def test_classes_of_instances_from_sub_folders_hold_out_a_fifth(tmp_path):
     (tmp_path / "bag" / "notes.txt").write_text("not an image, ignored")
     train, train_masks, names = load_objects(str(tmp_path), seed=3)
     test, _, test_names = load_objects(str(tmp_path), seed=3, split="test")
-    assert names == test_names == ["ankle boot", "bag", "single"] and instance_based(str(tmp_path))
+    assert names == test_names == ["ankle boot", "bag", "single"]
     assert [len(a) for a in train] == [9, 4, 1] and [len(a) for a in test] == [2, 1, 1]
     assert train[0].shape[1:] == (21, 21) and train_masks[0].dtype == bool
     for a, b in zip(train[:2], test[:2]):  # held-out instances are never trained on
@@ -480,7 +480,6 @@ def test_classes_of_instances_from_sub_folders_hold_out_a_fifth(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(ValueError, match="holds no images"):
         load_objects(str(tmp_path))
-    assert not instance_based("paper") and instance_based("fashion-mnist")
 
 
 def test_wwn_command_on_classes_of_instances_with_the_nearest_neighbour_peer(tmp_path, paper):

@@ -175,14 +175,6 @@ def _read_object(path: Path, size: int) -> tuple[np.ndarray, np.ndarray]:
     return image, np.abs(image - border) > 0.05
 
 
-def instance_based(spec: str) -> bool:
-    """Whether ``spec`` names classes of instances (fashion-mnist, or a folder of class sub-folders)."""
-    if spec == "fashion-mnist":
-        return True
-    folder = Path(spec)
-    return spec != "paper" and folder.is_dir() and any(p.is_dir() and not p.name.startswith(".") for p in folder.iterdir())
-
-
 def run(config: Config = Config(), progress: Progress | None = None) -> Result:
     """Train for ``config.epochs`` epochs, testing in the three modes after each.
 

@@ -43,7 +43,7 @@ import numpy as np
 from numba import njit
 from sklearn.base import BaseEstimator, TransformerMixin
 
-from cortexdev._checks import check_int, check_square_images, is_int
+from cortexdev._checks import check_square_images, is_int
 from cortexdev.io import register
 from cortexdev.pathway.filters import FilterBank, develop_filters
 
@@ -176,8 +176,7 @@ class PooledCoder(TransformerMixin, BaseEstimator):
         if self.filter_bank is not None:
             self._check_params()
             return
-        for name in ("grid", "window_size"):
-            check_int(name, getattr(self, name), low=1)
+        self._check_integers()
 
     def get_feature_names_out(self, input_features=None):
         n_filters = len(self.bank.weights_)
