@@ -99,9 +99,10 @@ def test_beta_one_is_the_teacher_driving_and_beta_zero_the_agent():
 
 def _closed_loop_written_out(agent, track_seeds, config):
     """The closed loop as it stood before teaching: one teacher, each step the agent's heading in the teacher's."""
-    from cortexdev.navigation.collect import TeacherDriver
+    from cortexdev.navigation.collect import CORNERING, TeacherDriver
 
-    env, teacher, drives = RoadEnv(max_episode_steps=config.drive_steps), TeacherDriver(config.steer_gain, config.target_speed), []
+    speed = CORNERING if config.speed_control == "cornering" else {"target_speed": config.target_speed}
+    env, teacher, drives = RoadEnv(max_episode_steps=config.drive_steps), TeacherDriver(config.steer_gain, **speed), []
     for seed in track_seeds:
         observation, info = env.reset(seed=int(seed))
         total, steps, done = 0.0, 0, False
@@ -109,7 +110,7 @@ def _closed_loop_written_out(agent, track_seeds, config):
             truth = dict(info["truth"])
             if agent is not None:
                 truth["heading"] = float(agent.predict(observation["view"][None], observation["path"][None])[0])
-            action, _ = teacher.act(truth)
+            action, _ = teacher.act(truth, observation["path"])
             observation, reward, terminated, truncated, info = env.step(action)
             total, steps, done = total + reward, steps + 1, terminated or truncated
         drives.append({"track_seed": int(seed), "reward": float(total), "steps": steps,

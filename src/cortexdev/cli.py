@@ -533,6 +533,19 @@ def _agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merg
     return {"literal": literal, **{name: value for name, value in given.items() if value is not None}}
 
 
+_SPEED_CONTROL = typer.Option(
+    "cornering", help="Speed control of every closed-loop and teaching drive, the same for every driver: cornering "
+                      "(up to 100, slowed for the desired path's bends ahead, gas and brake only with the wheels nearly "
+                      "straight) or constant (the recording teacher's 50).")
+
+
+def _check_speed_control(speed_control: str) -> None:
+    from cortexdev.experiments.navigation import SPEED_CONTROLS
+
+    if speed_control not in SPEED_CONTROLS:
+        _fail("--speed-control", f"expected one of {', '.join(SPEED_CONTROLS)}, got {speed_control!r}")
+
+
 @navigation_app.command("table")
 def navigation_table(
     out: Path = typer.Option(Path("runs/navigation/table"), help="Output directory."),
@@ -542,6 +555,7 @@ def navigation_table(
     recordings: Path = typer.Option(None, help="Use these recorded tracks (navigation collect) instead of recording."),
     cnn: bool = typer.Option(True, help="Train the CNN peer (needs torch)."),
     drive_tracks: int = typer.Option(0, min=0, help="Also drive this many unseen tracks in closed loop."),
+    speed_control: str = _SPEED_CONTROL,
     boundary_types: int = _BOUNDARY_TYPES,
     covert_epochs: int = _COVERT_EPOCHS,
     attend_neighbors: int = _ATTEND_NEIGHBORS,
@@ -564,6 +578,7 @@ def navigation_table(
     chosen = _seed_list(seeds)
     _check_sweep_needs(workers, scheduler, chosen or ((drive_tracks,) if drive_tracks else ()),
                        "--seeds or --drive-tracks")
+    _check_speed_control(speed_control)
     _check_out(out)
     if recordings is not None:
         found = len(list(recordings.glob("track_*.npz"))) if recordings.is_dir() else 0
@@ -573,6 +588,7 @@ def navigation_table(
             _fail("--recordings", f"{recordings} holds {found} recorded tracks (track_*.npz), but --tracks is {tracks}")
     config = Config(n_tracks=tracks, n_steps=steps, n_test_tracks=test_tracks, seed=seed, cnn=cnn,
                     recordings=None if recordings is None else str(recordings), n_drive_tracks=drive_tracks,
+                    speed_control=speed_control,
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
                                      heading_neighbors, literal))
     _run_navigation(config, out, chosen, workers, scheduler)
@@ -585,6 +601,7 @@ def navigation_drive(
     steps: int = typer.Option(300, min=12, help="Steps recorded per track."),
     drive_tracks: int = typer.Option(10, min=1, help="Unseen tracks driven."),
     drive_steps: int = typer.Option(1000, min=1, help="Step limit of each drive."),
+    speed_control: str = _SPEED_CONTROL,
     cnn: bool = typer.Option(True, help="Also drive the CNN peer (needs torch); the ridge peer always drives."),
     boundary_types: int = _BOUNDARY_TYPES,
     covert_epochs: int = _COVERT_EPOCHS,
@@ -622,12 +639,13 @@ def navigation_drive(
     _check_sweep(workers, scheduler)
     if teach_heading not in ("incremental", "aggregate"):
         _fail("--teach-heading", f"expected incremental or aggregate, got {teach_heading!r}")
+    _check_speed_control(speed_control)
     if teach_rounds and not chosen and (workers is not None or scheduler is not None):
         _fail("--teach-rounds", "teaching rounds run in one process (each round's agent drives the next); "
                                 "drop --workers/--scheduler, or give --seeds to run one task per seed")
     _check_out(out)
     config = Config(n_tracks=tracks, n_steps=steps, seed=seed, table=False, n_drive_tracks=drive_tracks,
-                    drive_steps=drive_steps, cnn=cnn, teach_rounds=teach_rounds, teach_tracks=teach_tracks,
+                    drive_steps=drive_steps, speed_control=speed_control, cnn=cnn, teach_rounds=teach_rounds, teach_tracks=teach_tracks,
                     teach_steps=teach_steps, teach_beta=teach_beta, teach_heading=teach_heading,
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
                                      heading_neighbors, literal))

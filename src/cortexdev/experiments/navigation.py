@@ -147,7 +147,14 @@ class Config:
     steer_gain: float = 2.0
     """Steering per radian of heading, the teacher's and the agent's."""
     target_speed: float = 50.0
-    """The teacher's speed control (m/s), used by both drivers (see ``navigation.collect.Config``)."""
+    """The recording teacher's speed (m/s; see ``navigation.collect.Config``), and the closed loop's with
+    ``speed_control="constant"``."""
+    speed_control: str = "cornering"
+    """The speed control of every closed-loop and teaching drive, the same for every driver (only the heading
+    differs): ``"cornering"``, ``navigation.collect.CORNERING`` (up to 100, slowed for the path's bends ahead,
+    gas and brake only with the wheels nearly straight); ``"constant"``, the recording's (``target_speed``).
+    Chosen on training tracks of another seed (docs/benchmarks.md): at the constant 50 the teacher finishes few
+    laps within 1 000 steps, so its reward stays under 900."""
     table: bool = True
     """Compute Table 2.1 and the peers (False: only train on all tracks and drive)."""
 
@@ -314,17 +321,30 @@ def _predicted_heading(model, observation: dict, truth: dict) -> float:
     return float(model.predict(observation["view"][None], observation["path"][None])[0])
 
 
+SPEED_CONTROLS = ("cornering", "constant")
+
+
+def drive_teacher(config: Config):
+    """The noiseless :class:`~cortexdev.navigation.collect.TeacherDriver` whose steering and speed control every
+    closed-loop and teaching drive of ``config`` uses (``config.speed_control``)."""
+    from cortexdev.navigation.collect import CORNERING, TeacherDriver
+
+    if config.speed_control == "cornering":
+        return TeacherDriver(config.steer_gain, **CORNERING)
+    if config.speed_control == "constant":
+        return TeacherDriver(config.steer_gain, config.target_speed)
+    raise ValueError(f"speed_control must be one of {SPEED_CONTROLS}, got {config.speed_control!r}")
+
+
 def _drive(env, track_seed: int, heading: Callable[[dict, dict], float] | None, config: Config,
            frames: dict[str, list] | None = None) -> dict:
-    """One drive of ``track_seed``: the teacher's steering and speed control on ``heading(observation, truth)``
+    """One drive of ``track_seed``: the teacher's steering and speed control (:func:`drive_teacher`) on ``heading(observation, truth)``
     (None: the teacher's own heading); its reward, steps and visited tiles.
 
     With ``frames`` (lists under ``view``, ``path``, ``edge_x``, ``heading``), each state reached is appended
     to it with the teacher's heading: the labels of a teaching round.
     """
-    from cortexdev.navigation.collect import TeacherDriver
-
-    teacher = TeacherDriver(config.steer_gain, config.target_speed)
+    teacher = drive_teacher(config)
     observation, info = env.reset(seed=int(track_seed))
     total, steps, done = 0.0, 0, False
     while not done:
@@ -335,7 +355,7 @@ def _drive(env, track_seed: int, heading: Callable[[dict, dict], float] | None, 
                 frames[key].append(value)
         if heading is not None:
             truth["heading"] = heading(observation, truth)
-        action, _ = teacher.act(truth)
+        action, _ = teacher.act(truth, observation["path"])
         observation, reward, terminated, truncated, info = env.step(action)
         total, steps, done = total + reward, steps + 1, terminated or truncated
     tiles = len(env.car_racing.track)
@@ -563,6 +583,8 @@ def _check_teaching(config: Config, on_cluster: bool) -> None:
         raise ValueError(f"teach_beta must be a number in [0, 1], got {config.teach_beta!r}")
     if config.teach_heading not in ("incremental", "aggregate"):
         raise ValueError(f"teach_heading must be 'incremental' or 'aggregate', got {config.teach_heading!r}")
+    if config.speed_control not in SPEED_CONTROLS:
+        raise ValueError(f"speed_control must be one of {SPEED_CONTROLS}, got {config.speed_control!r}")
     if config.teach_rounds and not config.n_drive_tracks:
         raise ValueError(f"teach_rounds={config.teach_rounds} teaches the agent for the closed loop: n_drive_tracks must be > 0")
     if config.teach_rounds and on_cluster:

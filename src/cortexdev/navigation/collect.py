@@ -36,7 +36,36 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Config", "TeacherDriver", "collect", "load_recording"]
+__all__ = ["CORNERING", "Config", "TeacherDriver", "collect", "corner_speed", "load_recording"]
+
+CORNERING = {"target_speed": 100.0, "corner_accel": 180.0, "brake_decel": 100.0, "gas_steer_limit": 0.4}
+"""The speed control of the closed loop (``TeacherDriver(**CORNERING)``): up to 100 on straights, slowed for the
+bends of the desired path ahead (:func:`corner_speed`), gas and brake only with the wheels nearly straight.
+Chosen on 12 training tracks of a seed no evaluation uses (docs/benchmarks.md): the noiseless teacher at a
+constant 50 scored 843 and 901 on the two slowest of them, at 70 with the gas cut 908 and 920, with this
+909 and 923."""
+
+
+def corner_speed(path, corner_accel: float, brake_decel: float, top_speed: float) -> float:
+    """The fastest speed from which every bend of ``path`` can still be taken: ``min(top_speed, min_i sqrt(
+    corner_accel / kappa_i + 2 brake_decel d_i))``.
+
+    ``path`` (m, 2) is the desired path in the car's frame (lateral, forward), from the car; ``kappa_i``
+    is the turn of the path at its point i (the change of direction over the next segment's length, 1/m),
+    for its points 2 to m - 1 (the segment from the car to point 1 follows the car's offset, not the road),
+    and ``d_i`` the distance along the path to it. So the car may go at ``sqrt(corner_accel * radius)`` through a
+    bend and must be able to brake to it (at ``brake_decel``, m/s^2) before it.
+    """
+    points = np.vstack([np.zeros((1, 2)), np.asarray(path, dtype=np.float64)])
+    steps = np.diff(points, axis=0)
+    lengths = np.hypot(steps[:, 0], steps[:, 1])
+    directions = np.unwrap(np.arctan2(steps[:, 0], steps[:, 1]))
+    if len(steps) < 3:
+        return float(top_speed)
+    kappa = np.abs(np.diff(directions[1:])) / np.maximum(lengths[2:], 1e-9)
+    distance = np.cumsum(lengths)[1:-1]
+    squared = corner_accel / np.maximum(kappa, 1e-12) + 2.0 * brake_decel * distance
+    return float(min(top_speed, np.sqrt(squared.min())))
 
 
 @dataclass
@@ -62,18 +91,34 @@ class Config:
 
 
 class TeacherDriver:
-    """Steer toward the centreline ``lookahead`` tiles ahead, hold a speed, add correlated steering noise."""
+    """Steer toward the centreline ``lookahead`` tiles ahead, hold a speed, add correlated steering noise.
+
+    By default the speed control is the recordings': gas (0.5) below ``target_speed``, none above. With
+    ``corner_accel`` the speed aimed at is :func:`corner_speed` of the desired path given to :meth:`act`
+    (``target_speed`` its top), and the brake (0.8) is applied above it; with ``gas_steer_limit``, gas and
+    brake are given only while the executed steering is below it in magnitude: CarRacing's car is driven by
+    its rear wheels, which lose their grip and spin it when power and a large steering angle meet (at a
+    constant 60 without it the teacher left the road on both tracks tried; with it, 70 was safe).
+    """
 
     def __init__(self, steer_gain: float = 2.0, target_speed: float = 50.0, noise_std: float = 0.0,
-                 noise_correlation: float = 0.95, random_state=None):
+                 noise_correlation: float = 0.95, random_state=None, *, corner_accel: float | None = None,
+                 brake_decel: float = 100.0, gas_steer_limit: float | None = None):
         if not 0.0 <= noise_correlation < 1.0:
             raise ValueError(f"noise_correlation must be in [0, 1), got {noise_correlation}")
         if noise_std < 0:
             raise ValueError(f"noise_std must be >= 0, got {noise_std}")
+        for name, value in (("target_speed", target_speed), ("corner_accel", corner_accel),
+                            ("brake_decel", brake_decel), ("gas_steer_limit", gas_steer_limit)):
+            if value is not None and not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number{' or None' if name in ('corner_accel', 'gas_steer_limit') else ''}, got {value!r}")
         self.steer_gain = steer_gain
         self.target_speed = target_speed
         self.noise_std = noise_std
         self.noise_correlation = noise_correlation
+        self.corner_accel = corner_accel
+        self.brake_decel = brake_decel
+        self.gas_steer_limit = gas_steer_limit
         self._rng = np.random.default_rng(random_state)
         self.noise_ = 0.0
 
@@ -81,13 +126,25 @@ class TeacherDriver:
         """The teacher's steering for a heading (CarRacing steers right for positive values)."""
         return float(np.clip(-self.steer_gain * heading, -1.0, 1.0))
 
-    def act(self, truth: dict) -> tuple[np.ndarray, float]:
-        """(executed action, noiseless teacher steering) for ``info["truth"]`` of :class:`RoadEnv`."""
+    def act(self, truth: dict, path=None) -> tuple[np.ndarray, float]:
+        """(executed action, noiseless teacher steering) for ``info["truth"]`` of :class:`RoadEnv`; ``path`` is
+        the observation's desired path, which the speed control reads when ``corner_accel`` is set."""
         rho = self.noise_correlation
         self.noise_ = rho * self.noise_ + np.sqrt(1 - rho * rho) * self.noise_std * self._rng.standard_normal()
         teacher = self.steer(float(truth["heading"]))
-        gas = 0.5 if truth["speed"] < self.target_speed else 0.0
-        action = np.array([np.clip(teacher + self.noise_, -1.0, 1.0), gas, 0.0], dtype=np.float32)
+        steer = float(np.clip(teacher + self.noise_, -1.0, 1.0))
+        speed = float(truth["speed"])
+        if self.corner_accel is None:
+            target, brake = self.target_speed, 0.0
+        else:
+            if path is None:
+                raise ValueError("this teacher's speed control reads the desired path: pass act(truth, path)")
+            target = corner_speed(path, self.corner_accel, self.brake_decel, self.target_speed)
+            brake = 0.8 if speed > target + 2.0 else 0.0
+        gas = 0.5 if speed < target else 0.0
+        if self.gas_steer_limit is not None and abs(steer) >= self.gas_steer_limit:
+            gas = brake = 0.0
+        action = np.array([steer, gas, brake], dtype=np.float32)
         return action, teacher
 
 
