@@ -41,9 +41,9 @@ __all__ = ["CORNERING", "Config", "TeacherDriver", "collect", "corner_speed", "l
 CORNERING = {"target_speed": 100.0, "corner_accel": 180.0, "brake_decel": 100.0, "gas_steer_limit": 0.4}
 """The speed control of the closed loop (``TeacherDriver(**CORNERING)``): up to 100 on straights, slowed for the
 bends of the desired path ahead (:func:`corner_speed`), gas and brake only with the wheels nearly straight.
-Chosen on 12 training tracks of a seed no evaluation uses (docs/benchmarks.md): the noiseless teacher at a
-constant 50 scored 843 and 901 on the two slowest of them, at 70 with the gas cut 908 and 920, with this
-909 and 923."""
+Chosen with the noiseless teacher on 10 tracks of ``SeedSequence(100)``, which no evaluation uses
+(docs/benchmarks.md): on the two slowest it scored 843 and 901 at the constant 50, 908 and 920 at 70 with the
+gas cut, 910 and 923 with this; on the other eight, 918.5 on average (none below 911)."""
 
 
 def corner_speed(path, corner_accel: float, brake_decel: float, top_speed: float) -> float:
