@@ -149,6 +149,7 @@ def test_cli_drive_with_teaching_end_to_end(tmp_path):
     assert closed["agent"]["drives"] == teaching["curve"][-1]["drives"]  # the last point is the taught agent's drive
     assert teaching["tracks"] == navigation.teaching_tracks(navigation.Config(**metrics["config"]))
     assert {"teaching_curve.png", "report.md", "agent.safetensors"} <= {path.name for path in out.iterdir()}
+    assert metrics["config"]["speed_control"] == "cornering" and "speed control (cornering:" in (out / "report.md").read_text()
 
 
 def test_pooled_closed_loop_over_seeds():

@@ -21,6 +21,11 @@ __all__ = ["write", "report", "summary", "collect_summary", "table_figure", "hel
            "teaching_figure"]
 
 
+_SPEED_CONTROLS = {"cornering": "cornering: up to 100, slowed for the path's bends ahead, no gas or brake in a turn",
+                   "constant": "constant: the recording teacher's target speed"}
+"""How the report names each ``Config.speed_control`` (metrics written before it existed: ``constant``)."""
+
+
 def write(result: Result, out_dir) -> dict[str, Path]:
     """metrics.json, report.md, figures (PNG) and the trained agent (safetensors) into ``out_dir``."""
     out = Path(out_dir)
@@ -171,7 +176,8 @@ def report(m: dict) -> str:
     if "closed_loop" in m:
         cl = m["closed_loop"]
         lines += ["## Closed loop on unseen tracks\n",
-                  f"{len(cl['agent']['drives'])} tracks, {c['drive_steps']}-step limit, the teacher's speed control.\n",
+                  f"{len(cl['agent']['drives'])} tracks, {c['drive_steps']}-step limit, the teacher's speed control "
+                  f"({_SPEED_CONTROLS[c.get('speed_control', 'constant')]}).\n",
                   "| driver | mean reward | tiles visited |", "|---|---|---|",
                   f"| agent (LBIHDR) | {cl['agent']['mean_reward']:.0f} | {cl['agent']['mean_tiles_fraction']:.1%} |"]
         if "agent_literal" in cl:
