@@ -368,7 +368,7 @@ def test_neighbor_ids_leave_exact_ties_to_search():
 
 @pytest.mark.parametrize("cls", [LBIHDRClassifier, IHDRRegressor])
 def test_byte_copies_follow_learning(cls):
-    """The leaves' byte copies are updated by adds, merges (also of samples that are not bytes) and spawns."""
+    """The tree's byte copies are updated by adds, merges (also of samples that are not bytes) and spawns."""
     X, y = _byte_images(500)
     Xq, _ = _byte_images(30, seed=1)
     model = cls(capacity=60, merge_threshold=0.2, random_state=0)
@@ -376,11 +376,15 @@ def test_byte_copies_follow_learning(cls):
         model.partial_fit(X[start:start + 50], y[start:start + 50])
         expected = np.sort(model.kneighbors(Xq, n_neighbors=5, return_distance=False), axis=1)
         np.testing.assert_array_equal(model.neighbor_ids(Xq, 5), expected)
+        store = model.tree_.pixels
         for node in model.tree_.nodes_:
-            if node.is_leaf and node.size_ and node.byte_prototypes() is not None:
-                np.testing.assert_array_equal(node.byte_prototypes() / 255.0, node.x_[:node.size_])
+            if node.is_leaf and node.size_:
+                ids, x = node.ids_[:node.size_], node.x_[:node.size_]
+                exact = store.exact[ids]
+                np.testing.assert_array_equal(exact, np.all(np.rint(x * 255) / 255 == x, axis=1))
+                np.testing.assert_array_equal(store.bytes[ids][exact] / 255.0, x[exact])
     model.partial_fit(X[:5] + 0.01, y[:5])  # merged into byte prototypes, which stop being bytes
-    assert any(node.is_leaf and node.size_ and node.byte_prototypes() is None for node in model.tree_.nodes_)
+    assert not model.tree_.pixels.exact[:model.n_prototypes_].all()
     expected = np.sort(model.kneighbors(X[:20], n_neighbors=3, return_distance=False), axis=1)
     np.testing.assert_array_equal(model.neighbor_ids(X[:20], 3), expected)
 

@@ -346,7 +346,7 @@ class NavigationAgent(BaseEstimator):
         windows = _window_inputs(views)
         actions = np.empty((len(views), _N_WINDOWS), dtype=np.int64)
         for i, (tree, motivation) in enumerate(zip(self.windows_, self.motivation_)):
-            ids = tree.neighbor_ids(windows[:, i], n_neighbors=1)
+            ids = _window_neighbors(tree, windows[:, i], 1)
             actions[:, i] = motivation.predict(ids[:, 0])
         return actions
 
@@ -364,8 +364,8 @@ class NavigationAgent(BaseEstimator):
         windows = _window_inputs(views)
         located = np.empty((len(views), _N_WINDOWS))
         for i, (tree, motivation) in enumerate(zip(self.windows_, self.motivation_)):
-            k = min(self.attend_neighbors, tree.n_prototypes_)
-            ids = tree.neighbor_ids(windows[:, i], n_neighbors=k)  # a set: the mean of integers does not see the order
+            ids = _window_neighbors(tree, windows[:, i], min(self.attend_neighbors, tree.n_prototypes_))
+            # a set: the mean of integers does not see the order
             located[:, i] = motivation.predict(ids.ravel()).reshape(ids.shape).mean(axis=1)
         return located
 
@@ -514,6 +514,17 @@ def _window_inputs(views: np.ndarray) -> np.ndarray:
     """The six windows of each view flattened and scaled to [0, 1], (n, 6, 4800)."""
     windows = attention_windows(views)
     return windows.reshape(len(views), _N_WINDOWS, -1).astype(np.float64) / 255.0
+
+
+def _window_neighbors(tree: LBIHDRClassifier, windows: np.ndarray, k: int) -> np.ndarray:
+    """``tree.neighbor_ids(windows, k)`` of a fitted window tree, 1 <= k <= its states, without the input checks.
+
+    The windows are bytes / 255 of a checked view, of the width the tree
+    was fitted on (``_check_state``), so finite and in [0, 1].
+    """
+    if "tree_" not in vars(tree):
+        return tree.neighbor_ids(windows, k)  # NotFittedError
+    return tree.tree_.neighbor_ids(windows, k, tree.n_active)
 
 
 def _check_paths(paths, n: int) -> np.ndarray:

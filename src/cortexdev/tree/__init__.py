@@ -9,7 +9,8 @@ module                    concept
 ``node``                  a node: prototypes of a leaf, balance job state
 ``tree``                  update-tree, spawning, k-best retrieval (§2.4.3)
 ``pixels``                prototypes of 8-bit pixels: their nearest ones exactly
-                          from the bytes (the same sets as retrieval's)
+                          from the bytes, bounded by block sums (the same sets
+                          as retrieval's)
 ``estimators``            scikit-learn classifiers and regressors
 ========================  ========================================================
 """

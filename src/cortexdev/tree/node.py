@@ -8,7 +8,6 @@ from cortexdev._checks import MAX_COUNT, check_array, check_int
 from cortexdev.io import register
 from cortexdev.plasticity import DEFAULT_SCHEDULE, AmnesicSchedule, phi_scalar
 from cortexdev.tree.balance import Y_SPACE, kmeans_groups, plan
-from cortexdev.tree.pixels import as_bytes
 from cortexdev.tree.statistics import NodeStatistics
 
 __all__ = ["Node"]
@@ -43,9 +42,6 @@ class Node:
         The balance job: the new cluster of each prototype present when it
         started (-1 while undecided), the k-means tasks left (class or -1 for
         y-space, clusters to form), the new statistics once built.
-
-    A leaf also keeps, once :meth:`byte_prototypes` is first asked, each
-    prototype's 8-bit copy (derived state, never saved; :mod:`cortexdev.tree.pixels`).
     """
 
     def get_params(self, deep: bool = False) -> dict:
@@ -131,20 +127,6 @@ class Node:
         self.balance_tasks_ = np.zeros((0, 2), dtype=np.int64)
         self.balance_stats_ = None
 
-    def byte_prototypes(self) -> np.ndarray | None:
-        """The prototypes as bytes b, (size_, d) uint8, if every one is exactly ``b / 255.0``; None otherwise.
-
-        Built on the first call, then kept up to date by :meth:`add` and :meth:`merge`.
-        """
-        if getattr(self, "_bytes", None) is None:
-            self._bytes, self._exact = as_bytes(self.x_)
-        n = self.size_
-        return self._bytes[:n] if self._exact[:n].all() else None
-
-    def _update_bytes(self, row: int) -> None:
-        if getattr(self, "_bytes", None) is not None:
-            self._bytes[row], self._exact[row] = as_bytes(self.x_[row])
-
     @property
     def is_leaf(self) -> bool:
         return len(self.children_) == 0
@@ -172,11 +154,9 @@ class Node:
                 grown = np.zeros((2 * len(old), *old.shape[1:]), dtype=old.dtype)
                 grown[:n] = old
                 setattr(self, name, grown)
-            self._bytes = None
         self.x_[n], self.y_[n], self.ids_[n], self.ages_[n] = x, y, prototype_id, 1
         self.sqnorms_[n] = x @ x
         self.size_ = n + 1
-        self._update_bytes(n)
 
     def merge(self, row: int, x: np.ndarray, y: np.ndarray, schedule: AmnesicSchedule | None) -> None:
         """Incremental (amnesic) averaging of (x, y) into prototype ``row``."""
@@ -186,7 +166,6 @@ class Node:
         self.x_[row] += rate * (x - self.x_[row])
         self.y_[row] += rate * (y - self.y_[row])
         self.sqnorms_[row] = self.x_[row] @ self.x_[row]
-        self._update_bytes(row)
 
     def freeze(self, stats: NodeStatistics, children: np.ndarray) -> None:
         """Become internal: route with ``stats`` to ``children``; the prototypes have moved to them."""
@@ -197,7 +176,6 @@ class Node:
         self.x_, self.y_ = np.zeros((0, d)), np.zeros((0, dy))
         self.ids_, self.ages_, self.sqnorms_ = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
         self.size_ = 0
-        self._bytes = None
         self._reset_balance()
 
     # ---- LBIHDR balance job (§2.4.2 time smoothing) ------------------------------------------------

@@ -40,7 +40,7 @@ import numpy as np
 from cortexdev._checks import check_int, check_learner
 from cortexdev.io import register
 from cortexdev.tree.node import Node
-from cortexdev.tree.pixels import MAX_FEATURES, as_bytes, squared_distances
+from cortexdev.tree.pixels import MAX_FEATURES, PixelStore
 from cortexdev.tree.router import Router
 from cortexdev.tree.statistics import NodeStatistics, assign_y_clusters, check_tree_params
 
@@ -193,6 +193,17 @@ class HDRTree:
             router = self._router = Router.from_nodes(self.nodes_, self.n_features, self.n_clusters)
         return router
 
+    @property
+    def pixels(self) -> PixelStore:
+        """The 8-bit copy of every prototype, by id (derived state: built on first use, then kept by :meth:`learn`)."""
+        store = getattr(self, "_pixels", None)
+        if store is None or store.n_prototypes != self.n_prototypes_:
+            leaves = [node for node in self.nodes_ if node.is_leaf]
+            store = self._pixels = PixelStore.from_rows(
+                np.concatenate([node.ids_[: node.size_] for node in leaves]),
+                np.concatenate([node.x_[: node.size_] for node in leaves]), self.n_features)
+        return store
+
     # ---- update-tree --------------------------------------------------------------------------------
 
     def descend(self, x: np.ndarray) -> int:
@@ -211,6 +222,9 @@ class HDRTree:
             prototype_id = self.n_prototypes_
             leaf.add(x, y, prototype_id)
             self.n_prototypes_ += 1
+            row = leaf.size_ - 1
+        if getattr(self, "_pixels", None) is not None:
+            self._pixels.set(prototype_id, leaf.x_[row])
         if self.balanced:
             self._balance(leaf, x, y)
         else:
@@ -347,18 +361,19 @@ class HDRTree:
         Where a row of X and every prototype it is compared with are 8-bit
         values ``b / 255.0`` (images), the set is found on the bytes, by
         integer distances (:mod:`cortexdev.tree.pixels`: the same set, read
-        from an eighth of the memory); where they are not, or where two
-        prototypes tie exactly for the last place, from :meth:`search` on the
-        whole of X. The leaves searched are search's.
+        from an eighth of the memory, most distances bounded or abandoned
+        before they are complete); where they are not, or where two
+        prototypes tie exactly for the last place, from :meth:`search` on
+        the whole of X. The leaves searched are search's.
         """
         n_active = min(int(n_active), len(self.nodes_))
         ids = np.empty((len(X), n_neighbors), dtype=np.int64)
         undecided = []
         if self.n_features <= MAX_FEATURES and n_neighbors >= 1:
-            queries, exact = as_bytes(X)
             leaves = self.router.route(X, n_active)
+            store = self.pixels
             for s in range(len(X)):
-                found = self._byte_ids(queries[s].astype(np.float32), leaves[s], n_neighbors) if exact[s] else None
+                found = store.nearest(self._candidates_of(leaves[s], n_neighbors), X[s], n_neighbors)
                 if found is None:
                     undecided.append(s)
                 else:
@@ -369,26 +384,14 @@ class HDRTree:
             ids[undecided] = np.sort(self.search(X, n_neighbors, n_active)[1][undecided], axis=1)
         return ids
 
-    def _byte_ids(self, query: np.ndarray, leaves: np.ndarray, n_neighbors: int) -> np.ndarray | None:
-        """:meth:`neighbor_ids` of one byte query reaching ``leaves`` (-1 padded), or None where bytes cannot decide."""
-        leaves = leaves[leaves >= 0]
-        if sum(self.nodes_[j].size_ for j in leaves) < n_neighbors:  # search's rule for a short sample
-            leaves = np.flatnonzero(self.router.is_leaf[: len(self.nodes_)])
-        distances, ids = [], []
-        for j in leaves:
-            leaf = self.nodes_[j]
-            prototypes = leaf.byte_prototypes()
-            if prototypes is None:
-                return None
-            distances.append(squared_distances(prototypes, query, np.empty(len(prototypes), dtype=np.int64)))
-            ids.append(leaf.ids_[: leaf.size_])
-        distances, ids = np.concatenate(distances), np.concatenate(ids)
-        if len(distances) > n_neighbors:
-            order = np.argpartition(distances, n_neighbors)
-            if distances[order[:n_neighbors]].max() == distances[order[n_neighbors]]:
-                return None
-            ids = ids[order[:n_neighbors]]
-        return np.sort(ids)
+    def _candidates_of(self, leaves: np.ndarray, n_neighbors: int) -> np.ndarray | None:
+        """Prototype ids in ``leaves`` (-1 padded), or None (every prototype) by search's rule for a short sample."""
+        reached = [self.nodes_[j] for j in leaves if j >= 0]
+        if sum(leaf.size_ for leaf in reached) < n_neighbors:
+            return None
+        if len(reached) == 1:
+            return reached[0].ids_[: reached[0].size_]
+        return np.concatenate([leaf.ids_[: leaf.size_] for leaf in reached])
 
     def _search_one(self, X, sqnorms, n_neighbors, n_active):
         """:meth:`_search_many` of one sample (X is (1, d)), bit for bit, with a few numpy calls per leaf.
