@@ -15,7 +15,7 @@ from cortexdev.plasticity import AmnesicSchedule, learning_rate
 from cortexdev.wwn import WhereWhatNetwork, kernels
 
 TINY = dict(n_types=3, input_size=10, object_size=5, v2_depth=2, pp_grid=(4, 4), it_grid=(3, 3),
-            neighbourhood_samples=20, idle_samples=8)
+            neighbourhood_samples=20, idle_samples=8, it_input="v2")  # the reference's IT reads V2 (Eq. 5.3)
 
 
 def _stimuli(n, seed, size=10, object_size=5, n_types=3):

@@ -188,7 +188,7 @@ def test_premotor_recruitment_gives_each_new_position_its_own_pp_neuron(paper):
 def test_the_centre_surround_stage_is_a_preprocessing_of_the_images(paper):
     """surround_sigma: V2 sees each image minus its Gaussian blur; the stimuli figures still add up the raw images."""
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=300, rng=8)
-    params = dict(neighbourhood_samples=150, random_state=0)
+    params = dict(neighbourhood_samples=150, it_input="v2", random_state=0)  # it_input="pooled" codes the raw image
     net = WhereWhatNetwork(surround_sigma=2.5, **params).partial_fit(X, P, T)
     filtered = np.stack([surround(x, 2.5) for x in X])
     ref = WhereWhatNetwork(surround_sigma=0.0, **params).partial_fit(filtered, P, T)
@@ -242,12 +242,13 @@ def test_the_type_gate_marks_the_window_neurons_of_the_imposed_type():
 
 @pytest.mark.skipif(not FASHION_MNIST_DIR.is_dir(), reason="Debian package dataset-fashion-mnist is not installed")
 def test_the_type_gate_keeps_alike_objects_apart_in_v2(garments):
-    """With the gate, a V2 neuron that wins test images wins them for one garment, and IT names the garments better."""
+    """With the gate, a V2 neuron that wins test images wins them for one garment, and an IT reading V2 names the
+    garments better (an IT reading V1, ``it_input="pooled"``, names them without V2's help)."""
     X, P, T = where_what_stimuli(garments, natural_images("train"), rng=0)
     test = where_what_stimuli(garments, natural_images("test"), rng=99)
     recognition, shared = {}, {}
     for gate in (0.0, 0.5):
-        net = WhereWhatNetwork(type_gate=gate, random_state=0)
+        net = WhereWhatNetwork(type_gate=gate, it_input="v2", random_state=0)
         for _ in range(3):
             net.partial_fit(X, P, T)
         recognition[gate] = net.evaluate(*test)["free"]["recognition"]
@@ -446,6 +447,7 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     assert set(literal) == {
         "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition",
         "recruit_below", "premotor_recruit_below", "surround_sigma", "type_gate", "pp_feedback_gain", "g_slope", "init",
+        "it_input",
     }
     assert literal["init"] == "gaussian" and literal["g_slope"] > 0
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)

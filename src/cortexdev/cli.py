@@ -202,6 +202,11 @@ _TYPE_GATE = typer.Option(None, min=0.0, max=1.0, help="The network's type_gate 
 _PP_FEEDBACK_GAIN = typer.Option(
     None, min=0.0, max=1.0, help="The network's pp_feedback_gain (1: Eq. 5.3 as written; default: the network's default).",
 )
+_IT_INPUT = typer.Option(None, help="The network's it_input: 'pooled' or 'v2' (Eq. 5.3; default: the network's default).")
+_IT_K = typer.Option(None, min=1, help="The network's it_k (1: top-1 IT at test time; default: the network's default).")
+_IT_RECRUIT_BELOW = typer.Option(
+    None, min=0.0, max=1.0, help="The network's it_recruit_below (0: off; default: the network's default).",
+)
 
 
 # Where a command's independent runs go (cortexdev.experiments.sweep, docs/sweeps.md).
@@ -256,6 +261,9 @@ def wwn(
     premotor_recruit_below: float = _PREMOTOR_RECRUIT_BELOW,
     type_gate: float = _TYPE_GATE,
     pp_feedback_gain: float = _PP_FEEDBACK_GAIN,
+    it_input: str = _IT_INPUT,
+    it_k: int = _IT_K,
+    it_recruit_below: float = _IT_RECRUIT_BELOW,
     seed: int = typer.Option(0, help="Random seed."),
     seeds: str = typer.Option(
         "", help="Comma-separated seeds (e.g. 0,1,2), in place of --seed: the job once per seed, as sweep tasks; "
@@ -273,17 +281,24 @@ def wwn(
     _check_sweep_needs(workers, scheduler, chosen, "--seeds")
     _check_out(out)
     _check_objects(objects)
-    network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain)
+    network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
+                              it_input, it_k, it_recruit_below)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, nearest=nearest,
                     network=network)
     _run_wwn(config, out, variant_epochs=variants, seeds=chosen, workers=workers, scheduler=scheduler)
 
 
-def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain) -> dict:
+def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
+                    it_input=None, it_k=None, it_recruit_below=None) -> dict:
     """The WhereWhatNetwork parameters given on the command line (None: the network's default)."""
+    from cortexdev.wwn.network import IT_INPUTS
+
+    if it_input is not None and it_input not in IT_INPUTS:
+        _fail("--it-input", f"expected one of {', '.join(IT_INPUTS)}, got {it_input!r}")
     given = {
         "surround_sigma": surround_sigma, "recruit_below": recruit_below, "premotor_recruit_below": premotor_recruit_below,
-        "type_gate": type_gate, "pp_feedback_gain": pp_feedback_gain,
+        "type_gate": type_gate, "pp_feedback_gain": pp_feedback_gain, "it_input": it_input, "it_k": it_k,
+        "it_recruit_below": it_recruit_below,
     }
     return {name: value for name, value in given.items() if value is not None}
 
@@ -296,7 +311,11 @@ def wwn_validate(
     premotor_recruit_below: float = _PREMOTOR_RECRUIT_BELOW,
     type_gate: float = _TYPE_GATE,
     pp_feedback_gain: float = _PP_FEEDBACK_GAIN,
-    objects: str = typer.Option("paper", help="'paper' or a folder of object images (as for `cortexdev wwn`)."),
+    it_input: str = _IT_INPUT,
+    it_k: int = _IT_K,
+    it_recruit_below: float = _IT_RECRUIT_BELOW,
+    objects: str = typer.Option("paper", help="'paper', 'fashion-mnist' (its training instances) or a folder of "
+                                              "object images (as for `cortexdev wwn`)."),
     seed: int = typer.Option(1, help="Random seed (stimuli and network)."),
     photographs: str = typer.Option(None, help="Comma-separated training photographs to leave out in turn (default: all seven)."),
     out: Path = typer.Option(None, help="Also write the scores to OUT/validation.json."),
@@ -311,7 +330,8 @@ def wwn_validate(
     _check_out(out)
     _check_objects(objects)
     config = Config(epochs=epochs, objects=objects, seed=seed,
-                    network=_network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain))
+                    network=_network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
+                                            it_input, it_k, it_recruit_below))
     chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]
     if chosen is not None:
         from cortexdev.data import natural_image_names

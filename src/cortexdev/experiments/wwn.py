@@ -25,14 +25,15 @@ from cortexdev.experiments.wwn_report import report, write  # re-exported: calle
 from cortexdev.wwn import WhereWhatNetwork
 
 __all__ = [
-    "Config", "Result", "run", "run_seeds", "seed_run", "run_variants", "validate", "validation_fold", "error_analysis",
+    "Config", "Result", "run", "run_seeds", "seed_run", "run_variants", "validate", "validation_fold",
+    "validation_instances", "error_analysis",
     "load_objects",
     "report", "write", "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
-# The choices a literal reading of §5.3-5.7 leaves open, and the five additions
+# The choices a literal reading of §5.3-5.7 leaves open, and the six additions
 # (recruitment in V2 and in PP/IT, the centre-surround stage, the type gate,
-# PP's feedback gain), each flipped
+# PP's feedback gain, IT reading V1's pooled code), each flipped
 # alone, and all flipped together (the literal network).
 LITERAL_VARIANTS = {
     "neighbourhood in PP/IT too": {"neighbourhood_layers": "all"},
@@ -46,6 +47,7 @@ LITERAL_VARIANTS = {
     "no centre-surround (LGN) stage": {"surround_sigma": 0.0},
     "no type gate in V2": {"type_gate": 0.0},
     "PP feedback at full gain (Eq. 5.3)": {"pp_feedback_gain": 1.0},
+    "IT reads V2's response (Eq. 5.3)": {"it_input": "v2"},
     "sigmoid g on the pre-responses (Eq. 4.10)": {"g_slope": 5.0},
     "Gaussian-template initialisation (§5.7.1)": {"init": "gaussian"},
 }
@@ -287,7 +289,8 @@ def validate(
     for all seven), a network of ``config.network`` parameters trains for
     ``config.epochs`` epochs on the other training photographs and is tested,
     in the three modes, on every (object, position) pair pasted on the one
-    left out. Per fold, one ``np.random.default_rng(config.seed)`` draws the
+    left out. With classes of instances the fold also tests on instances it
+    never trains on (:func:`validation_instances`). Per fold, one ``np.random.default_rng(config.seed)`` draws the
     fold's test stimuli and then each epoch's training stimuli, as in
     :func:`run`; the network's seed is ``config.seed`` too.
 
@@ -325,15 +328,36 @@ def validation_fold(config: Config, photograph: str) -> dict:
     itself), so that the fold scores the same in-process and on any worker.
     """
     objects, masks, names = load_objects(config.objects, seed=config.seed)
-    use_masks = masks if config.masks else None
+    (objects, masks), (test_objects, test_masks) = validation_instances(objects, masks)
     photos = dict(zip(natural_image_names("train"), natural_images("train")))
     rng = np.random.default_rng(config.seed)
     others = [photo for other, photo in photos.items() if other != photograph]
-    held_out = where_what_stimuli(objects, [photos[photograph]], masks=use_masks, rng=rng)
+    held_out = where_what_stimuli(test_objects, [photos[photograph]], masks=test_masks if config.masks else None, rng=rng)
     net = WhereWhatNetwork(n_types=len(names), random_state=config.seed, **config.network)
     for _ in range(config.epochs):
-        net.partial_fit(*where_what_stimuli(objects, others, masks=use_masks, rng=rng))
+        net.partial_fit(*where_what_stimuli(objects, others, masks=masks if config.masks else None, rng=rng))
     return net.evaluate(*held_out)
+
+
+def validation_instances(objects, masks):
+    """((objects, masks) to train on, (objects, masks) to test on) for a validation fold.
+
+    A type given as a stack of two or more instances keeps every
+    :data:`HELD_OUT_SHARE`-th instance (the 1st, 6th, ...) for the fold's
+    test and trains on the others, so that validation measures recognition of
+    unseen instances, as the test does; a single object is both.
+    """
+    train, test = ([], []), ([], [])
+    for obj, mask in zip(objects, masks):
+        obj, mask = np.asarray(obj), np.asarray(mask)
+        if obj.ndim == 3 and len(obj) >= 2:
+            held = np.arange(len(obj)) % HELD_OUT_SHARE == 0
+            train[0].append(obj[~held]), train[1].append(mask[~held])
+            test[0].append(obj[held]), test[1].append(mask[held])
+        else:
+            for part in (train, test):
+                part[0].append(obj), part[1].append(mask)
+    return train, test
 
 
 def run_seeds(

@@ -133,15 +133,16 @@ def report(m: dict, variants: dict | None = None) -> str:
     if variants:
         lines += [
             "",
-            "## The choices a literal reading leaves open, and the five additions",
+            "## The choices a literal reading leaves open, and the six additions",
             "",
             "Free viewing after the epochs shown, each choice flipped alone from the defaults, then all together. "
-            "Five defaults are not in the dissertation: recruitment of idle V2 neurons (`recruit_below`), "
+            "Six defaults are not in the dissertation: recruitment of idle V2 neurons (`recruit_below`), "
             "recruitment of unfired PP/IT neurons for a position or type no winner stands for yet "
             "(`premotor_recruit_below`), a centre-surround stage in front of V2 standing for the LGN it omits "
             "(`surround_sigma`: V2 sees each image minus its Gaussian blur), a type gate under the pulvinar "
             "(`type_gate`: in training only V2 neurons of the imposed type may win) and a gain on PP's response in "
-            "V2's top-down input (`pp_feedback_gain`). Their rows are the network without each.",
+            "V2's top-down input (`pp_feedback_gain`) and IT reading the pooled V1 code of the window V2 attends "
+            "(`it_input`, with recruitment by match, `it_recruit_below`). Their rows are the network without each.",
             "",
             "| variant | epochs | recognition | position error | position given: recognition | type given: error |",
             "|---|---|---|---|---|---|",

@@ -47,9 +47,9 @@ from cortexdev._checks import check_square_images, is_int
 from cortexdev.io import register
 from cortexdev.pathway.filters import FilterBank, develop_filters
 
-__all__ = ["PooledCoder", "small_filter_bank"]
+__all__ = ["CONTRAST_FLOOR", "PooledCoder", "pooled_code", "small_filter_bank"]
 
-_CONTRAST = 0.01
+CONTRAST_FLOOR = 0.01
 """A patch's squared contrast is floored at this fraction of the window's mean patch contrast: patches
 much flatter than the window's typical one respond weakly, instead of having their noise blown up to unit
 length; relative, so that the code does not depend on the images' brightness scale."""
@@ -163,8 +163,8 @@ class PooledCoder(TransformerMixin, BaseEstimator):
         peak = np.max(np.abs(X), axis=(1, 2), keepdims=True)
         X = np.divide(X, peak, out=np.zeros_like(X), where=peak > 0)  # scale-free; keeps the squares in range
         out = np.zeros((len(X), self.cells_per_side ** 2 * n_filters))
-        _pooled_code(np.ascontiguousarray(X), np.ascontiguousarray(fields), p, cell_of, self.cells_per_side,
-                     _CONTRAST, out)
+        pooled_code(np.ascontiguousarray(X), np.ascontiguousarray(fields), p, cell_of, self.cells_per_side,
+                     CONTRAST_FLOOR, out)
         return out
 
     def _check_state(self) -> None:
@@ -185,13 +185,15 @@ class PooledCoder(TransformerMixin, BaseEstimator):
 
 
 @njit(cache=True)
-def _pooled_code(X, fields, p, cell_of, n_cells, contrast, out):
+def pooled_code(X, fields, p, cell_of, n_cells, contrast, out):
     """The module docstring's code of each image X[t] (scaled to peak 1) into out[t] (zero on entry).
 
     ``fields`` (p², n_filters) are DC-free unit receptive fields; ``cell_of``
     maps a response-map row (or column) to its pooling cell. Per position:
     the patch's contrast energy ``|p|² - (sum p)² / p²``, floored at
     ``contrast`` times the image's mean energy, normalises the responses.
+    Compiled without bounds checks: the caller validates the shapes
+    (:meth:`PooledCoder.transform` and the WWN's ``_v1_constants`` build them).
     """
     n, s = X.shape[0], X.shape[1]
     side = s - p + 1

@@ -5,7 +5,8 @@ on an :class:`~cortexdev.layers.kernels.Area`: the arithmetic of the
 pre-response, the competition, the recruitment and the Hebbian update lives
 there. This module holds what is the network's own: V2's local windows read
 in place from the image (Eq. 5.2), the pulvinar (Eq. 5.1), the type gate,
-the traces the figures use, and the order of the areas. V2's top-down input
+IT's view of the window V2 attends through V1 (:func:`attended_code`, with
+``it_input="pooled"``), the traces the figures use, and the order of the areas. V2's top-down input
 is the PP and IT responses of the previous iteration.
 
 Neuron grids are C-ordered (``(r * cols + c) * depth + d``), so V2 neuron i
@@ -20,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from cortexdev.layers import kernels
+from cortexdev.pathway.pooled import pooled_code
 
 WINDOW_WINNER, GLOBAL_WINNER = 0, 1
 
@@ -50,6 +52,14 @@ class Wiring(NamedTuple):
     """(M, 3) grid offsets of the neighbourhood phase."""
     winner_only: np.ndarray
     """(1, 3) zero offset: the winner alone, after the phase."""
+    it_pooled: bool
+    """IT reads the pooled V1 code of the attended window (:func:`attended_code`), not V2's response."""
+    it_k: int
+    """IT neurons that fire at test time (the population TM reads)."""
+    it_recruit_below: float
+    """With ``it_pooled``: an IT winner whose bottom-up cosine is below this gives way to an unfired neuron."""
+    v1: tuple
+    """With ``it_pooled``, the V1 code's constants (fields (p*p, F), patch p, cell_of, cells per side, contrast floor)."""
 
 
 class Scratch(NamedTuple):
@@ -211,6 +221,40 @@ def window_stats(images, size, center, mean, norm):
                 norm[t, r, c] = np.sqrt(max(s2 - k * m * m, 0.0))
 
 
+@njit(cache=True)
+def attended_code(image, r, c, size, v1, window, out):
+    """The pooled V1 code of the ``size`` x ``size`` window at (r, c), scaled to unit length, into ``out`` (1, F).
+
+    The code of :class:`cortexdev.pathway.pooled.PooledCoder` (``window_size=size``, its
+    default bank and grid), computed by its own kernel on the window read in place:
+    the window scaled to peak 1, the filters' triangle responses summed over the
+    cells. ``window`` is a (1, size, size) buffer; a window without contrast codes to zero.
+    """
+    fields, patch, cell_of, n_cells, contrast = v1
+    peak = 0.0
+    for a in range(size):
+        for b in range(size):
+            peak = max(peak, abs(image[r + a, c + b]))
+    scale = 1.0 / peak if peak > 0.0 else 0.0
+    for a in range(size):
+        for b in range(size):
+            window[0, a, b] = image[r + a, c + b] * scale
+    out[:] = 0.0
+    pooled_code(window, fields, patch, cell_of, n_cells, contrast, out)
+    norm = np.sqrt(np.dot(out[0], out[0]))
+    if norm > 0.0:
+        out[0] /= norm
+
+
+@njit(cache=True)
+def dense_cosine(W, w_norm, x, out):
+    """out[i] = cos(W[i], x) for a dense x: one matrix-vector product (BLAS)."""
+    dots = W @ x
+    x_norm = np.sqrt(np.dot(x, x))
+    for i in range(W.shape[0]):
+        out[i] = kernels.cosine(dots[i], w_norm[i], x_norm)
+
+
 # ------------------------------------------------------------- area steps
 @njit(cache=True, inline="always")
 def compete(area, bottom, top, separate, candidates, out):
@@ -291,7 +335,8 @@ def _v2_winner(v2, pp, it, b4, work, it_work, pulvinar, cls, wiring, now, last_f
         if recruited:  # it starts anew: it copies its window, and the synapses that named its old pairs go
             v2.ages[winner] = 1
             _cut_column(pp, winner)
-            _cut_column(it, winner)
+            if not wiring.it_pooled:  # an IT reading V1 has no synapses from V2
+                _cut_column(it, winner)
     return winner
 
 
@@ -326,27 +371,33 @@ def v2_step(v2, pp, it, image, windows, z2, b4, pulvinar, cls, wiring, now, trac
 
 
 @njit(cache=True)
-def premotor_step(area, y2, index, separate, recruit_below, offsets, crs, counts, flat, y, work):
-    """PP or IT in one training iteration: bottom-up from V2, top-down from the imposed motor neuron ``index``.
+def premotor_step(area, x, index, separate, recruit_below, match_below, offsets, crs, counts, flat, y, work):
+    """PP or IT in one training iteration: bottom-up ``x``, top-down from the imposed motor neuron ``index``.
 
-    Compete (recruiting an unfired neuron when the winner does not stand for
-    the imposed motor), fire with the neighbours of ``offsets``, learn
-    (Eq. 5.7); ``y`` receives the response.
+    ``work.bottom`` holds the bottom-up cosines to ``x`` on entry (the
+    caller computes them) and on return, the firing neurons' refreshed after
+    they learned. Compete (recruiting an unfired neuron when the winner does
+    not stand for the imposed motor, or, with ``match_below`` > 0, when its
+    bottom-up cosine is below it), fire with the neighbours of ``offsets``,
+    learn (Eq. 5.7); ``y`` receives the response.
     """
     n = area.bottom_up.shape[0]
     top, post, firing, motor = work.top, work.post, work.firing, work.motor
-    kernels.sparse_cosine(area.bottom_up, area.bottom_norms, y2, work.bottom)
     kernels.one_hot_cosine(area.top_down, area.top_norms, index, top)
     winner = compete(area, work.bottom, top, separate, work.everyone, post)
     winner = kernels.recruit_unfired(winner, top, post, area.ages, recruit_below)
+    if match_below > 0.0 and area.ages[winner] > 1:
+        winner = kernels.recruit_unfired(winner, work.bottom, post, area.ages, match_below)
     kernels.fire_winner(winner, post, offsets, area.grid, firing, y)
     motor[:] = 0.0
     motor[index] = 1.0
-    kernels.hebbian_update(area, y2.reshape(1, -1), work.rows, motor, True, y, firing)
+    kernels.hebbian_update(area, x.reshape(1, -1), work.rows, motor, True, y, firing)
+    x_norm = np.sqrt(np.dot(x, x))
     for j in range(n):
         if firing[j]:
             crs[j] += y[j] * flat
             counts[j, index] += 1
+            work.bottom[j] = kernels.cosine(np.dot(area.bottom_up[j], x), area.bottom_norms[j], x_norm)
 
 
 @njit(cache=True)
@@ -379,6 +430,7 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
     y2, yp, yi = np.zeros(n2), np.zeros(npp), np.zeros(nit)
     z2 = np.zeros(npp + nit)
     pulvinar = np.zeros(n2, dtype=np.bool_)
+    window, code = np.zeros((1, size, size)), np.zeros((1, it.bottom_up.shape[1]))
     for s in range(images.shape[0]):
         now = first_sample + s
         pr, pc, cls = positions[s, 0], positions[s, 1], types[s]
@@ -392,12 +444,25 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
             pulvinar[i] = abs(p // n_pos - pr) <= 1 and abs(p % n_pos - pc) <= 1  # the 3 x 3 x depth window of Eq. 5.1
         z2[:] = 0.0
         flat = stimuli[s].ravel()
+        coded = -1  # the position whose V1 code IT's cosines hold
         for _ in range(wiring.n_iterations):
-            v2_step(v2, pp, it, images[s], windows, z2, b4[0], pulvinar, cls, wiring, now, traces, flat, y2, work[0], work[2])
-            premotor_step(pp, y2, position, wiring.separate, wiring.premotor_recruit_below, premotor_offsets,
+            w2 = v2_step(v2, pp, it, images[s], windows, z2, b4[0], pulvinar, cls, wiring, now, traces, flat, y2,
+                         work[0], work[2])
+            kernels.sparse_cosine(pp.bottom_up, pp.bottom_norms, y2, work[1].bottom)
+            premotor_step(pp, y2, position, wiring.separate, wiring.premotor_recruit_below, 0.0, premotor_offsets,
                           traces.pp_crs, traces.pp_class_counts, flat, yp, work[1])
-            premotor_step(it, y2, cls, wiring.separate, wiring.premotor_recruit_below, premotor_offsets,
-                          traces.it_crs, traces.it_class_counts, flat, yi, work[2])
+            if wiring.it_pooled:  # IT reads the window V2 attends, coded by V1
+                p = w2 // depth
+                if p != coded:
+                    attended_code(stimuli[s], p // n_pos, p % n_pos, size, wiring.v1, window, code)
+                    dense_cosine(it.bottom_up, it.bottom_norms, code[0], work[2].bottom)
+                    coded = p
+                premotor_step(it, code[0], cls, wiring.separate, wiring.premotor_recruit_below, wiring.it_recruit_below,
+                              premotor_offsets, traces.it_crs, traces.it_class_counts, flat, yi, work[2])
+            else:
+                kernels.sparse_cosine(it.bottom_up, it.bottom_norms, y2, work[2].bottom)
+                premotor_step(it, y2, cls, wiring.separate, wiring.premotor_recruit_below, 0.0, premotor_offsets,
+                              traces.it_crs, traces.it_class_counts, flat, yi, work[2])
             motor_step(pm, yp, position, work[3])
             motor_step(tm, yi, cls, work[4])
             z2[:npp] = wiring.pp_gain * yp
@@ -410,6 +475,22 @@ def _respond_top1(area, bottom, top, separate, candidates, y, post):
     winner = compete(area, bottom, top, separate, candidates, post)
     y[:] = 0.0
     y[winner] = post[winner]
+    return winner
+
+
+@njit(cache=True)
+def _respond_top_k(area, bottom, top, separate, candidates, k, offsets, y, post, firing):
+    """An area at test time with ``k`` winners (a population): the top-k candidates respond; returns the first."""
+    winner = compete(area, bottom, top, separate, candidates, post)
+    y[:] = 0.0
+    y[winner] = post[winner]
+    k = min(k, np.sum(candidates))
+    if k > 1:
+        firing[:] = False
+        kernels.compete_row(post, k, offsets, area.grid, candidates, firing)
+        for i in range(post.shape[0]):
+            if firing[i]:
+                y[i] = post[i]
     return winner
 
 
@@ -431,25 +512,33 @@ class TestWork(NamedTuple):
     tm_pre: np.ndarray
     z2: np.ndarray
     """V2's top-down input: the PP (times ``pp_gain``) and IT responses of the previous iteration."""
+    it_firing: np.ndarray
+    window: np.ndarray
+    """(1, size, size) and (1, n_it inputs): the attended window and its V1 code, when IT reads V1."""
+    code: np.ndarray
 
 
 @njit(cache=True)
-def test_work(areas):
+def test_work(areas, size):
     v2, pp, it, pm, tm = areas
     n2, npp, nit = v2.bottom_up.shape[0], pp.bottom_up.shape[0], it.bottom_up.shape[0]
     return TestWork(np.empty(n2), np.empty(npp), np.empty(nit), np.empty(n2), np.empty(npp), np.empty(nit),
                     np.zeros(npp), np.zeros(nit), np.zeros(n2), np.zeros(npp), np.zeros(nit),
-                    np.empty(pm.bottom_up.shape[0]), np.empty(tm.bottom_up.shape[0]), np.zeros(npp + nit))
+                    np.empty(pm.bottom_up.shape[0]), np.empty(tm.bottom_up.shape[0]), np.zeros(npp + nit),
+                    np.zeros(nit, dtype=np.bool_), np.zeros((1, size, size)), np.zeros((1, it.bottom_up.shape[1])))
 
 
 @njit(cache=True)
-def _test_sample(bottom_up, given_position, given_type, areas, candidates, wiring, work):
+def _test_sample(bottom_up, image, given_position, given_type, areas, candidates, wiring, work):
     """One sample's test-time iterations (no pulvinar, no learning); returns (V2 winner, PM winner, TM winner).
 
+    ``image`` is the raw image (IT's V1 code reads it, when IT reads V1).
     ``work`` keeps every area's pre-response of the last iteration (PM's and TM's of the final responses).
     """
     v2, pp, it, pm, tm = areas
     npp = pp.bottom_up.shape[0]
+    depth, n_pos = v2.grid[2], v2.grid[1]
+    coded = -1
     work.z2[:] = 0.0
     work.pp_top[:] = 0.0
     work.it_top[:] = 0.0
@@ -463,8 +552,16 @@ def _test_sample(bottom_up, given_position, given_type, areas, candidates, wirin
         w2 = _respond_top1(v2, bottom_up, work.v2_top, wiring.separate, candidates[0], work.y2, work.v2_pre)
         kernels.sparse_cosine(pp.bottom_up, pp.bottom_norms, work.y2, work.pp_bottom)
         _respond_top1(pp, work.pp_bottom, work.pp_top, wiring.separate, candidates[1], work.yp, work.pp_pre)
-        kernels.sparse_cosine(it.bottom_up, it.bottom_norms, work.y2, work.it_bottom)
-        _respond_top1(it, work.it_bottom, work.it_top, wiring.separate, candidates[2], work.yi, work.it_pre)
+        if wiring.it_pooled:
+            p = w2 // depth
+            if p != coded:
+                attended_code(image, p // n_pos, p % n_pos, wiring.object_size, wiring.v1, work.window, work.code)
+                dense_cosine(it.bottom_up, it.bottom_norms, work.code[0], work.it_bottom)
+                coded = p
+        else:
+            kernels.sparse_cosine(it.bottom_up, it.bottom_norms, work.y2, work.it_bottom)
+        _respond_top_k(it, work.it_bottom, work.it_top, wiring.separate, candidates[2], wiring.it_k, wiring.winner_only,
+                       work.yi, work.it_pre, work.it_firing)
         work.z2[:npp] = wiring.pp_gain * work.yp
         work.z2[npp:] = work.yi
     kernels.sparse_cosine(pm.bottom_up, pm.bottom_norms, work.yp, work.pm_pre)
@@ -473,32 +570,33 @@ def _test_sample(bottom_up, given_position, given_type, areas, candidates, wirin
 
 
 @njit(cache=True)
-def predict(bottom_up, given_positions, given_types, areas, candidates, wiring, out_positions, out_types, out_v2):
-    """Test-time iterations (no pulvinar, no learning) from the V2-L4 pre-responses ``bottom_up``.
+def predict(bottom_up, images, given_positions, given_types, areas, candidates, wiring, out_positions, out_types,
+            out_v2):
+    """Test-time iterations (no pulvinar, no learning) from the V2-L4 pre-responses ``bottom_up`` of raw ``images``.
 
     ``given_positions[s] >= 0`` imposes PM (position-based attention),
     ``given_types[s] >= 0`` imposes TM (object-based attention); -1 is free viewing.
     ``candidates`` holds, per area, the neurons that may win.
     """
-    work = test_work(areas)
+    work = test_work(areas, wiring.object_size)
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
-            bottom_up[s], given_positions[s], given_types[s], areas, candidates, wiring, work
+            bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work
         )
 
 
 @njit(cache=True)
-def respond(bottom_up, given_positions, given_types, areas, candidates, wiring, out_positions, out_types, out_v2,
-            responses):
+def respond(bottom_up, images, given_positions, given_types, areas, candidates, wiring, out_positions, out_types,
+            out_v2, responses):
     """:func:`predict`, also keeping each sample's pre-responses: ``responses`` is (V2, PP, IT, PM, TM), (N, n) each.
 
     V2, PP and IT: the pre-responses of the last iteration (mixed, Eq. 4.10);
     PM and TM: those the motors' answers are read from.
     """
-    work = test_work(areas)
+    work = test_work(areas, wiring.object_size)
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
-            bottom_up[s], given_positions[s], given_types[s], areas, candidates, wiring, work
+            bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work
         )
         responses[0][s] = work.v2_pre
         responses[1][s] = work.pp_pre

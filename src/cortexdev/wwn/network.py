@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import numbers
 from dataclasses import dataclass
 
@@ -13,6 +14,7 @@ from cortexdev._checks import check_finite_scale, check_schedule, check_unit_int
 from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer, neighbourhood_offsets
 from cortexdev.layers import kernels as layer_kernels
+from cortexdev.pathway.pooled import CONTRAST_FLOOR, PooledCoder
 from cortexdev.wwn import kernels
 from cortexdev.wwn.blocks import batched_bottom_up
 from cortexdev.wwn.state import check_network_state
@@ -29,6 +31,15 @@ PP_FEEDBACK_DEFAULT = 0.5
 """Default ``pp_feedback_gain``, chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
 SURROUND_DEFAULT = 5.0
 """Default ``surround_sigma`` (px), chosen by leaving out one training photograph at a time (docs/benchmarks.md)."""
+IT_INPUT_DEFAULT = "pooled"
+"""Default ``it_input``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
+IT_K_DEFAULT = 1
+"""Default ``it_k``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
+IT_RECRUIT_DEFAULT = 0.9
+"""Default ``it_recruit_below``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
+IT_INPUTS = ("v2", "pooled")
+_V1_PATCH, _V1_FILTERS = 5, 32
+"""The V1 bank IT reads with ``it_input="pooled"``: :func:`cortexdev.pathway.pooled.small_filter_bank`'s default."""
 _CHUNK = 256
 """Images per block of the batched V2 bottom-up products (keeps the temporaries small)."""
 _PULVINAR_WINNERS = {"window": kernels.WINDOW_WINNER, "global": kernels.GLOBAL_WINNER}
@@ -167,6 +178,28 @@ class WhereWhatNetwork(BaseEstimator):
         off): V2 sees each image minus its Gaussian blur of this width (px);
         callers pass raw images. Default 5. A network keeps the width it was
         first trained with (``surround_sigma_``).
+    it_input : {"pooled", "v2"}
+        What IT ("what") reads bottom-up, an addition ("v2" is Eq. 5.3: V2's
+        response). "pooled" (default): the pooled V1 code of the window that
+        V2's winner attends (its position, ``object_size`` square) of the raw
+        image, the code of :class:`cortexdev.pathway.pooled.PooledCoder`
+        (32 developed 5 x 5 filters, triangle code, 6 x 6 cells: 1 152
+        inputs), scaled to unit length (:func:`cortexdev.wwn.kernels.attended_code`).
+        In training the winner lies in the pulvinar window. The default was
+        chosen with ``cortexdev wwn-validate`` on the training photographs and
+        training instances (docs/benchmarks.md, "Issue 17").
+    it_k : int >= 1
+        IT neurons that fire at test time (a population read-out; 1 is the
+        dissertation's top-1): the ``it_k`` best of IT's mixed pre-responses
+        respond, and TM reads the population (each TM neuron's cosine with
+        it); training stays top-1. Default 1: the validation that chose
+        ``it_input`` found 5 worse than 1 (docs/benchmarks.md, "Issue 17").
+    it_recruit_below : float in [0, 1]
+        With ``it_input="pooled"``, recruitment by match in IT, an addition
+        (0 turns it off): an IT winner whose bottom-up cosine to the code is
+        below this value gives way to an unfired neuron while one is left, so
+        that a class varying within itself gets several IT neurons. Default
+        0.9, chosen among 0.8, 0.9 and 0.95 by the same validation.
     schedule : AmnesicSchedule or None
         Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
     random_state : int or None
@@ -216,6 +249,9 @@ class WhereWhatNetwork(BaseEstimator):
         type_gate=TYPE_GATE_DEFAULT,
         pp_feedback_gain=PP_FEEDBACK_DEFAULT,
         surround_sigma=SURROUND_DEFAULT,
+        it_input=IT_INPUT_DEFAULT,
+        it_k=IT_K_DEFAULT,
+        it_recruit_below=IT_RECRUIT_DEFAULT,
         schedule=None,
         random_state=None,
     ):
@@ -247,11 +283,14 @@ class WhereWhatNetwork(BaseEstimator):
         self.type_gate = type_gate
         self.pp_feedback_gain = pp_feedback_gain
         self.surround_sigma = surround_sigma
+        self.it_input = it_input
+        self.it_k = it_k
+        self.it_recruit_below = it_recruit_below
         self.schedule = schedule
         self.random_state = random_state
 
     # ------------------------------------------------------------------ sizes
-    _params_before_saved = {"type_gate": 0.0, "pp_feedback_gain": 1.0}
+    _params_before_saved = {"type_gate": 0.0, "pp_feedback_gain": 1.0, "it_input": "v2", "it_k": 1, "it_recruit_below": 0.0}
     """The values of parameters added later, for files saved before them (see :func:`cortexdev.io.load`)."""
 
     @property
@@ -267,14 +306,19 @@ class WhereWhatNetwork(BaseEstimator):
             if not is_int(value) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
 
-        for name, low in (("n_types", 1), ("object_size", 1), ("v2_depth", 1), ("n_iterations", 1)):
+        for name, low in (("n_types", 1), ("object_size", 1), ("v2_depth", 1), ("n_iterations", 1), ("it_k", 1)):
             integer(name, low)
         integer("input_size", self.object_size)
         for name in (
             "alpha_v2", "gamma_v2", "alpha_pp", "alpha_it", "recruit_below", "premotor_recruit_below", "type_gate",
-            "pp_feedback_gain",
+            "pp_feedback_gain", "it_recruit_below",
         ):
             check_unit_interval(name, getattr(self, name))
+        if not isinstance(self.it_input, str) or self.it_input not in IT_INPUTS:
+            raise ValueError(f"it_input must be one of {IT_INPUTS}, got {self.it_input!r}")
+        if self.it_input == "pooled" and self.object_size < _V1_PATCH:
+            raise ValueError(f"it_input='pooled' codes windows with {_V1_PATCH} x {_V1_PATCH} filters, but object_size "
+                             f"is {self.object_size}: use it_input='v2' or object_size >= {_V1_PATCH}")
         sigma = self.surround_sigma
         if isinstance(sigma, bool) or not isinstance(sigma, numbers.Real) or not 0.0 <= sigma < np.inf:
             raise ValueError(f"surround_sigma must be a finite number >= 0 (0: no centre-surround stage), got {sigma!r}")
@@ -327,7 +371,7 @@ class WhereWhatNetwork(BaseEstimator):
                         neighbourhood=self.neighbourhood, init=self.init, **g),
             "pp_": dict(grid=tuple(self.pp_grid) + (1,), n_inputs=n_v2, n_top=n_pos * n_pos, alpha=1.0 - self.alpha_pp,
                         neighbourhood=premotor_hood, init=others, **g),
-            "it_": dict(grid=tuple(self.it_grid) + (1,), n_inputs=n_v2, n_top=self.n_types, alpha=1.0 - self.alpha_it,
+            "it_": dict(grid=tuple(self.it_grid) + (1,), n_inputs=self._it_inputs(), n_top=self.n_types, alpha=1.0 - self.alpha_it,
                         neighbourhood=premotor_hood, init=others, **g),
             "pm_": dict(grid=(n_pos, n_pos, 1), n_inputs=n_pp, n_top=0, alpha=0.0, init=others, **g),
             "tm_": dict(grid=(self.n_types, 1, 1), n_inputs=n_it, n_top=0, alpha=0.0, init=others, **g),
@@ -335,6 +379,13 @@ class WhereWhatNetwork(BaseEstimator):
         for spec in specs.values():
             InPlaceLayer(**spec)._check_params()
         return specs
+
+    def _it_inputs(self) -> int:
+        """IT's bottom-up inputs: V2's neurons, or the length of the attended window's V1 code."""
+        if self.it_input == "v2":
+            return self.n_positions**2 * self.v2_depth
+        cells = min(PooledCoder().grid, self.object_size - _V1_PATCH + 1)
+        return cells * cells * _V1_FILTERS
 
     def _initialize(self) -> None:
         self._check_params()
@@ -450,7 +501,9 @@ class WhereWhatNetwork(BaseEstimator):
             idle_samples=one_epoch if self.idle_samples is None else int(self.idle_samples),
             premotor_recruit_below=float(self.premotor_recruit_below), type_gate=float(self.type_gate),
             pp_gain=self._pp_gain(), offsets=neighbourhood_offsets(self.neighbourhood),
-            winner_only=neighbourhood_offsets(None),
+            winner_only=neighbourhood_offsets(None), it_pooled=self.it_input == "pooled", it_k=int(self.it_k),
+            it_recruit_below=float(self.it_recruit_below) if self.it_input == "pooled" else 0.0,
+            v1=_v1_constants(int(self.object_size)) if self.it_input == "pooled" else _NO_V1,
         )
 
     def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
@@ -606,9 +659,9 @@ class WhereWhatNetwork(BaseEstimator):
             part = slice(start, start + len(block))
             outputs = (out_p[part], out_t[part], out_v2[part])
             if not keep:
-                kernels.predict(block, given_p[part], given_t[part], areas, candidates, wiring, *outputs)
+                kernels.predict(block, images[part], given_p[part], given_t[part], areas, candidates, wiring, *outputs)
             else:
-                kernels.respond(block, given_p[part], given_t[part], areas, candidates, wiring, *outputs,
+                kernels.respond(block, images[part], given_p[part], given_t[part], areas, candidates, wiring, *outputs,
                                 tuple(r[part] for r in responses))
         return WhereWhatPrediction(np.column_stack(np.divmod(out_p, self.n_positions)), out_t, out_v2), responses
 
@@ -629,3 +682,27 @@ class WhereWhatNetwork(BaseEstimator):
             "position_given": {"recognition": float(np.mean(where_given.types == types))},
             "type_given": {"position_error_px": error(what_given)},
         }
+
+
+_NO_V1 = (np.zeros((1, 1)), 1, np.zeros(1, dtype=np.int64), 1, 0.0)
+"""The V1 constants' place in the wiring when IT reads V2 (of the types the kernels compile for)."""
+
+
+@functools.lru_cache(maxsize=4)
+def _v1_constants(object_size: int) -> tuple:
+    """(fields, patch, cell_of, cells per side, contrast floor): what :class:`PooledCoder` codes a window with.
+
+    The receptive fields of its default bank, DC-free and of unit length
+    (p*p, 32), and each response-map row's pooling cell, as
+    :meth:`PooledCoder.transform` takes them, for windows of ``object_size``.
+    """
+    coder = PooledCoder(window_size=object_size)
+    bank = coder.bank
+    fields = bank.receptive_fields().reshape(len(bank.weights_), -1)
+    fields = fields - fields.mean(axis=1, keepdims=True)
+    fields = np.ascontiguousarray((fields / np.linalg.norm(fields, axis=1, keepdims=True)).T)
+    side = object_size - bank.patch_size + 1
+    cell_of = np.zeros(side, dtype=np.int64)
+    for cell, part in enumerate(np.array_split(np.arange(side), coder.cells_per_side)):
+        cell_of[part] = cell
+    return fields, int(bank.patch_size), cell_of, int(coder.cells_per_side), float(CONTRAST_FLOOR)
