@@ -402,3 +402,28 @@ def test_squared_distances_of_bytes_are_exact():
     b, exact = as_bytes(np.array([[0.0, 1.0, 128 / 255], [0.5, 0.0, 1.0], [np.nextafter(1 / 255, 1), 0, 0]]))
     np.testing.assert_array_equal(b[0], [0, 255, 128])
     np.testing.assert_array_equal(exact, [True, False, False])
+
+
+def test_balance_job_keeps_q_clusters_when_a_merge_changes_a_prototypes_class():
+    """A merge averages a prototype's outputs, so its class can change while the balance job runs; the row no
+    task then takes joins the statistics as a sample, not as a cluster q + 1 (a taught agent once saved such
+    a leaf, which then failed to load)."""
+    from cortexdev.tree.node import Node
+    from cortexdev.tree.statistics import NodeStatistics
+
+    rng = np.random.default_rng(0)
+    q, n = 3, 30
+    X = rng.normal(size=(n, 4))
+    labels = np.array([0] * 26 + [1] * 4)  # class 0 gets 2 clusters (a k-means task), class 1 one (planned now)
+    Y = np.eye(2)[labels]
+    stats = NodeStatistics(n_clusters=q)
+    node = Node.leaf(0, X, Y, np.arange(n), np.ones(n, np.int64), None, 1000)
+    node.start_balance(True, q)
+    assert node.balance_state_ == "clustering" and (node.balance_groups_[labels == 1] >= 0).all()
+    node.y_[0] = [0.4, 0.6]  # a merge moved prototype 0 to class 1 before class 0's k-means ran
+    while node.balance_state_ != "ready":
+        node.balance_step(stats, seed=0, max_points=1000)
+    built = node.balance_stats_
+    assert built.n_clusters_ <= q
+    built._check_state()
+    assert built.counts_.sum() == n  # every prototype counted once, the moved one as a sample

@@ -201,10 +201,16 @@ class Node:
                 self.balance_state_ = "building"
         elif self.balance_state_ == "building":
             n = len(self.balance_groups_)
-            groups = np.unique(self.balance_groups_, return_inverse=True)[1]
-            stats = template.seeded(self.x_[:n], self.y_[:n], groups)
-            # Prototypes kept while the job ran join the new statistics as samples.
-            for row in range(n, self.size_):
+            # A merge averages a prototype's outputs, so its class may change while the job runs; a row that
+            # no task then took (group -1) must not become a cluster of its own (there would be q + 1):
+            # like the prototypes kept while the job ran, it joins the new statistics as a sample.
+            planned = np.flatnonzero(self.balance_groups_ >= 0)
+            if not len(planned):  # every row changed class: one cluster of them all
+                self.balance_groups_[:] = 0
+                planned = np.arange(n)
+            groups = np.unique(self.balance_groups_[planned], return_inverse=True)[1]
+            stats = template.seeded(self.x_[planned], self.y_[planned], groups)
+            for row in [*np.flatnonzero(self.balance_groups_ < 0).tolist(), *range(n, self.size_)]:
                 stats.update(self.x_[row], self.y_[row])
             self.balance_stats_ = stats
             self.balance_state_ = "ready"
