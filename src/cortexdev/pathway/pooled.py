@@ -144,27 +144,29 @@ class PooledCoder(TransformerMixin, BaseEstimator):
         self._check_params()
         return self
 
-    def _fields(self, bank: FilterBank) -> np.ndarray:
-        """The filters' receptive fields, DC-free and of unit length, (patch_size², n_filters)."""
+    def kernel_arguments(self) -> tuple[np.ndarray, int, np.ndarray, int, float]:
+        """What :func:`pooled_code` codes this coder's images with, after ``X``: (fields, patch, cell_of, cells
+        per side, contrast floor); fields are the filters' receptive fields, DC-free and of unit length,
+        (patch_size², n_filters) C-contiguous, and ``cell_of`` maps a response-map row to its pooling cell."""
+        bank = self._check_params()
         fields = bank.receptive_fields().reshape(len(bank.weights_), -1)
         fields = fields - fields.mean(axis=1, keepdims=True)
-        return (fields / np.linalg.norm(fields, axis=1, keepdims=True)).T
-
-    def transform(self, X) -> np.ndarray:
-        """Codes (n, cells_per_side² × n_filters) of images (n, side, side) or (n, side²), in chunks."""
-        bank = self._check_params()
-        X = check_square_images("images", X, self.window_size)
-        fields = self._fields(bank)
-        p, n_filters = bank.patch_size, fields.shape[1]
-        side = self.window_size - p + 1
+        fields = np.ascontiguousarray((fields / np.linalg.norm(fields, axis=1, keepdims=True)).T)
+        side = self.window_size - bank.patch_size + 1
         cell_of = np.zeros(side, dtype=np.int64)
         for cell, part in enumerate(np.array_split(np.arange(side), self.cells_per_side)):
             cell_of[part] = cell
+        return fields, int(bank.patch_size), cell_of, int(self.cells_per_side), float(CONTRAST_FLOOR)
+
+    def transform(self, X) -> np.ndarray:
+        """Codes (n, cells_per_side² × n_filters) of images (n, side, side) or (n, side²), in chunks."""
+        self._check_params()
+        X = check_square_images("images", X, self.window_size)
+        fields, p, cell_of, cells, contrast = self.kernel_arguments()
         peak = np.max(np.abs(X), axis=(1, 2), keepdims=True)
         X = np.divide(X, peak, out=np.zeros_like(X), where=peak > 0)  # scale-free; keeps the squares in range
-        out = np.zeros((len(X), self.cells_per_side ** 2 * n_filters))
-        pooled_code(np.ascontiguousarray(X), np.ascontiguousarray(fields), p, cell_of, self.cells_per_side,
-                     CONTRAST_FLOOR, out)
+        out = np.zeros((len(X), cells ** 2 * fields.shape[1]))
+        pooled_code(np.ascontiguousarray(X), fields, p, cell_of, cells, contrast, out)
         return out
 
     def _check_state(self) -> None:

@@ -14,7 +14,7 @@ from cortexdev._checks import check_finite_scale, check_schedule, check_unit_int
 from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer, neighbourhood_offsets
 from cortexdev.layers import kernels as layer_kernels
-from cortexdev.pathway.pooled import CONTRAST_FLOOR, PooledCoder
+from cortexdev.pathway.pooled import PooledCoder
 from cortexdev.wwn import kernels
 from cortexdev.wwn.blocks import batched_bottom_up
 from cortexdev.wwn.state import check_network_state
@@ -690,19 +690,6 @@ _NO_V1 = (np.zeros((1, 1)), 1, np.zeros(1, dtype=np.int64), 1, 0.0)
 
 @functools.lru_cache(maxsize=4)
 def _v1_constants(object_size: int) -> tuple:
-    """(fields, patch, cell_of, cells per side, contrast floor): what :class:`PooledCoder` codes a window with.
-
-    The receptive fields of its default bank, DC-free and of unit length
-    (p*p, 32), and each response-map row's pooling cell, as
-    :meth:`PooledCoder.transform` takes them, for windows of ``object_size``.
-    """
-    coder = PooledCoder(window_size=object_size)
-    bank = coder.bank
-    fields = bank.receptive_fields().reshape(len(bank.weights_), -1)
-    fields = fields - fields.mean(axis=1, keepdims=True)
-    fields = np.ascontiguousarray((fields / np.linalg.norm(fields, axis=1, keepdims=True)).T)
-    side = object_size - bank.patch_size + 1
-    cell_of = np.zeros(side, dtype=np.int64)
-    for cell, part in enumerate(np.array_split(np.arange(side), coder.cells_per_side)):
-        cell_of[part] = cell
-    return fields, int(bank.patch_size), cell_of, int(coder.cells_per_side), float(CONTRAST_FLOOR)
+    """(fields, patch, cell_of, cells per side, contrast floor): what :class:`PooledCoder` of its default bank
+    codes a window of ``object_size`` with (:meth:`PooledCoder.kernel_arguments`)."""
+    return PooledCoder(window_size=object_size).kernel_arguments()
