@@ -183,6 +183,12 @@ def test_cli_drive_over_seeds_pools_every_seeds_tracks(tmp_path):
     seed_4 = navigation.unseen_tracks(navigation.Config(**{**metrics["config"], "seed": 4}))
     assert [t["track_seed"] for t in pooled["drivers"]["agent"]["tracks"]] == navigation.unseen_tracks(
         navigation.Config(**metrics["config"])) + seed_4
+    # Each seed's metrics are kept as it finishes, and the pooled ones before the agent file is read back.
+    for seed, tracks in ((3, pooled["drivers"]["agent"]["tracks"][:2]), (4, pooled["drivers"]["agent"]["tracks"][2:])):
+        own = json.loads((out / f"seed_{seed}.json").read_text())
+        assert own["config"]["seed"] == seed
+        assert [d["reward"] for d in own["closed_loop"]["agent"]["drives"]] == [t["reward"] for t in tracks]
+    assert json.loads((out / "seeds.json").read_text())["closed_loop_seeds"] == pooled
 
 
 @pytest.mark.parametrize("args, option", [

@@ -684,7 +684,8 @@ def run_seeds(config: Config, seeds: list[int], out, progress: Progress | None =
     :func:`~cortexdev.experiments.sweep.run_tasks` (:func:`table_seed`).
 
     Returns the first seed's run, as :func:`run` with that seed gives it (its
-    agent saved by the task to ``out/agent.safetensors`` and loaded; on an
+    agent saved by the task to ``out/agent.safetensors`` and loaded; each seed's metrics in
+    ``out/seed_<seed>.json`` as it finishes, and the pooled metrics in ``out/seeds.json`` before the agent is read; on an
     existing cluster ``out`` must be a folder the workers can write). With
     ``config.table``, its metrics gain ``"seeds"``: per method and protocol of
     Table 2.1 the RMS heading error of each seed and their mean and std
@@ -699,8 +700,8 @@ def run_seeds(config: Config, seeds: list[int], out, progress: Progress | None =
     _check_teaching(config, on_cluster=False)
     agent_path = Path(out) / "agent.safetensors"
     agent_path.parent.mkdir(parents=True, exist_ok=True)
-    tasks = [{"config": config, "seed": seed, "agent_path": str(agent_path) if i == 0 else None}
-             for i, seed in enumerate(seeds)]
+    tasks = [{"config": config, "seed": seed, "agent_path": str(agent_path) if i == 0 else None,
+              "metrics_path": str(agent_path.parent / f"seed_{seed}.json")} for i, seed in enumerate(seeds)]
     runs = run_tasks(table_seed, tasks, workers=workers, scheduler=scheduler, progress=progress,
                      description="Table 2.1 per seed" if config.table else "closed loop per seed",
                      label=lambda task: f"seed {task['seed']}", summarize=_seed_line, echo=echo)
@@ -709,13 +710,18 @@ def run_seeds(config: Config, seeds: list[int], out, progress: Progress | None =
         metrics["seeds"] = _over_seeds(seeds, [r.metrics["table_2_1"] for r in runs])
     if config.n_drive_tracks:
         metrics["closed_loop_seeds"] = _drives_over_seeds(seeds, [r.metrics for r in runs])
+    # The pooled figures are on disk before the (large) agent file is read back.
+    (agent_path.parent / "seeds.json").write_text(json.dumps(metrics, indent=2))
     return replace(runs[0], metrics=metrics, agent=io.load(agent_path))
 
 
-def table_seed(config: Config, seed: int, agent_path: str | None = None) -> Result:
+def table_seed(config: Config, seed: int, agent_path: str | None = None, metrics_path: str | None = None) -> Result:
     """One task of :func:`run_seeds`: :func:`run` at ``seed``; its result without the agent, which is saved
-    to ``agent_path`` when given. A pure function of its arguments."""
+    to ``agent_path`` when given. Its metrics are written to ``metrics_path`` (JSON) when given, as soon as the
+    seed is done, so that a long sweep keeps every finished seed. A pure function of its arguments."""
     result = run(replace(config, seed=seed))
+    if metrics_path is not None:
+        Path(metrics_path).write_text(json.dumps(result.metrics, indent=2))
     if agent_path is not None:
         io.save(result.agent, agent_path)
     return replace(result, agent=None)
