@@ -194,51 +194,51 @@ def pooled_code(X, fields, p, cell_of, n_cells, contrast, out):
     maps a response-map row (or column) to its pooling cell. Per position:
     the patch's contrast energy ``|p|² - (sum p)² / p²``, floored at
     ``contrast`` times the image's mean energy, normalises the responses.
+    The filters' dot products with every patch of an image are one matrix
+    product (BLAS), on the patches gathered row by row, in the precision of
+    ``fields`` (float32 fields: float32 products, about 1e-7 relative; the
+    contrast energies and the code are float64 either way).
     Compiled without bounds checks: the caller validates the shapes
     (:meth:`PooledCoder.transform` and the WWN's ``_v1_constants`` build them).
     """
     n, s = X.shape[0], X.shape[1]
     side = s - p + 1
     d, n_filters = p * p, fields.shape[1]
-    energy = np.empty((side, side))
-    patch = np.empty(d)
-    r = np.empty(n_filters)
+    m = side * side
+    energy = np.empty(m)
+    patches = np.empty((m, d), dtype=fields.dtype)
+    dots = np.empty((m, n_filters), dtype=fields.dtype)
     for t in range(n):
         total = 0.0
         for i in range(side):
             for j in range(side):
+                q = i * side + j
                 mean = 0.0
                 for a in range(p):
                     for b in range(p):
-                        mean += X[t, i + a, j + b]
+                        v = X[t, i + a, j + b]
+                        patches[q, a * p + b] = v
+                        mean += v
                 mean /= d
                 e = 0.0
                 for a in range(p):
                     for b in range(p):
                         v = X[t, i + a, j + b] - mean
                         e += v * v
-                energy[i, j] = e if e > _FLAT else 0.0  # rounding leaves a flat patch a trace of contrast
-                total += energy[i, j]
-        floor = contrast * total / (side * side)
+                energy[q] = e if e > _FLAT else 0.0  # rounding leaves a flat patch a trace of contrast
+                total += energy[q]
+        floor = contrast * total / m
+        np.dot(patches, fields, dots)
         for i in range(side):
             for j in range(side):
-                if energy[i, j] == 0.0:
+                q = i * side + j
+                if energy[q] == 0.0:
                     continue  # no contrast, no response
-                norm = np.sqrt(energy[i, j] + floor)
-                for a in range(p):
-                    for b in range(p):
-                        patch[a * p + b] = X[t, i + a, j + b]
-                r[:] = 0.0
-                for k in range(d):  # filters innermost: independent sums, contiguous rows of fields
-                    v = patch[k]
-                    for f in range(n_filters):
-                        r[f] += v * fields[k, f]
+                inv = 1.0 / np.sqrt(energy[q] + floor)
                 mean = 0.0
                 for f in range(n_filters):
-                    r[f] /= norm
-                    mean += r[f]
-                mean /= n_filters
-                base = (cell_of[i] * n_cells + cell_of[j]) * n_filters
-                for f in range(n_filters):
-                    if r[f] > mean:
-                        out[t, base + f] += r[f] - mean
+                    mean += dots[q, f]
+                mean *= inv / n_filters
+                cell = out[t, (cell_of[i] * n_cells + cell_of[j]) * n_filters :]
+                for f in range(n_filters):  # branch-free, so that it vectorises
+                    cell[f] += max(dots[q, f] * inv - mean, 0.0)

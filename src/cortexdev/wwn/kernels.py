@@ -255,6 +255,16 @@ def dense_cosine(W, w_norm, x, out):
         out[i] = kernels.cosine(dots[i], w_norm[i], x_norm)
 
 
+@njit(cache=True)
+def dense_cosine32(W32, w_norm, x, out):
+    """:func:`dense_cosine` with a float32 copy ``W32`` of the weights: the product in float32 (about 1e-7
+    relative; half the memory read), the norms those of the float64 weights ``w_norm`` and of ``x``."""
+    dots = W32 @ x.astype(np.float32)
+    x_norm = np.sqrt(np.dot(x, x))
+    for i in range(W32.shape[0]):
+        out[i] = kernels.cosine(float(dots[i]), w_norm[i], x_norm)
+
+
 # ------------------------------------------------------------- area steps
 @njit(cache=True, inline="always")
 def compete(area, bottom, top, separate, candidates, out):
@@ -431,6 +441,8 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
     z2 = np.zeros(npp + nit)
     pulvinar = np.zeros(n2, dtype=np.bool_)
     window, code = np.zeros((1, size, size)), np.zeros((1, it.bottom_up.shape[1]))
+    # IT's weights in float32 for its dense cosines (dense_cosine32), each row copied again after it learns.
+    W32 = it.bottom_up.astype(np.float32) if wiring.it_pooled else np.zeros((1, 1), dtype=np.float32)
     for s in range(images.shape[0]):
         now = first_sample + s
         pr, pc, cls = positions[s, 0], positions[s, 1], types[s]
@@ -455,10 +467,13 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
                 p = w2 // depth
                 if p != coded:
                     attended_code(stimuli[s], p // n_pos, p % n_pos, size, wiring.v1, window, code)
-                    dense_cosine(it.bottom_up, it.bottom_norms, code[0], work[2].bottom)
+                    dense_cosine32(W32, it.bottom_norms, code[0], work[2].bottom)
                     coded = p
                 premotor_step(it, code[0], cls, wiring.separate, wiring.premotor_recruit_below, wiring.it_recruit_below,
                               premotor_offsets, traces.it_crs, traces.it_class_counts, flat, yi, work[2])
+                for j in range(nit):
+                    if work[2].firing[j]:
+                        W32[j] = it.bottom_up[j]
             else:
                 kernels.sparse_cosine(it.bottom_up, it.bottom_norms, y2, work[2].bottom)
                 premotor_step(it, y2, cls, wiring.separate, wiring.premotor_recruit_below, 0.0, premotor_offsets,
@@ -529,10 +544,44 @@ def test_work(areas, size):
 
 
 @njit(cache=True)
-def _test_sample(bottom_up, image, given_position, given_type, areas, candidates, wiring, work):
+def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, fields32, W32, first, it_bottom):
+    """With IT reading V1: each sample's IT bottom-up cosines at the window its first V2 winner attends.
+
+    A first iteration's V2 has no top-down input (the PP and IT responses are
+    still silent in every attention mode), so its winner is known before the
+    sample's iterations: ``first[s]`` receives that position and
+    ``it_bottom[s]`` the cosines, for the whole block in one matrix product
+    instead of one matrix-vector product per sample (:func:`_test_sample`
+    reuses them while V2's winner stays there). The products are float32, as
+    V2's batched bottom-up ones are: ``fields32`` the V1 fields, ``W32`` IT's
+    bottom-up weights (the norms stay float64's).
+    """
+    v2, it = areas[0], areas[2]
+    depth, n_pos = v2.grid[2], v2.grid[1]
+    n = bottom_up.shape[0]
+    codes = np.zeros((n, it.bottom_up.shape[1]))
+    v1 = (fields32, wiring.v1[1], wiring.v1[2], wiring.v1[3], wiring.v1[4])
+    work.z2[:] = 0.0
+    kernels.sparse_cosine(v2.top_down, v2.top_norms, work.z2, work.v2_top)
+    for s in range(n):
+        w2 = _respond_top1(v2, bottom_up[s], work.v2_top, wiring.separate, candidates[0], work.y2, work.v2_pre)
+        p = w2 // depth
+        first[s] = p
+        attended_code(images[s], p // n_pos, p % n_pos, wiring.object_size, v1, work.window, codes[s : s + 1])
+    dots = np.dot(codes.astype(np.float32), W32.T)
+    for s in range(n):
+        x_norm = np.sqrt(np.dot(codes[s], codes[s]))
+        for j in range(it_bottom.shape[1]):
+            it_bottom[s, j] = kernels.cosine(float(dots[s, j]), it.bottom_norms[j], x_norm)
+
+
+@njit(cache=True)
+def _test_sample(bottom_up, image, given_position, given_type, areas, candidates, wiring, work, first, it_first):
     """One sample's test-time iterations (no pulvinar, no learning); returns (V2 winner, PM winner, TM winner).
 
-    ``image`` is the raw image (IT's V1 code reads it, when IT reads V1).
+    ``image`` is the raw image (IT's V1 code reads it, when IT reads V1);
+    ``it_first`` holds IT's bottom-up cosines at the window of position ``first``
+    (:func:`first_it_bottom_up`; ``first`` < 0: none).
     ``work`` keeps every area's pre-response of the last iteration (PM's and TM's of the final responses).
     """
     v2, pp, it, pm, tm = areas
@@ -555,8 +604,11 @@ def _test_sample(bottom_up, image, given_position, given_type, areas, candidates
         if wiring.it_pooled:
             p = w2 // depth
             if p != coded:
-                attended_code(image, p // n_pos, p % n_pos, wiring.object_size, wiring.v1, work.window, work.code)
-                dense_cosine(it.bottom_up, it.bottom_norms, work.code[0], work.it_bottom)
+                if p == first:
+                    work.it_bottom[:] = it_first
+                else:
+                    attended_code(image, p // n_pos, p % n_pos, wiring.object_size, wiring.v1, work.window, work.code)
+                    dense_cosine(it.bottom_up, it.bottom_norms, work.code[0], work.it_bottom)
                 coded = p
         else:
             kernels.sparse_cosine(it.bottom_up, it.bottom_norms, work.y2, work.it_bottom)
@@ -570,33 +622,51 @@ def _test_sample(bottom_up, image, given_position, given_type, areas, candidates
 
 
 @njit(cache=True)
-def predict(bottom_up, images, given_positions, given_types, areas, candidates, wiring, out_positions, out_types,
-            out_v2):
+def _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32):
+    """(first, it_first) for :func:`_test_sample`: :func:`first_it_bottom_up` when IT reads V1, else none."""
+    n = bottom_up.shape[0]
+    first = np.full(n, -1, dtype=np.int64)
+    if not wiring.it_pooled:
+        return first, np.zeros((n, 0))
+    it_first = np.empty((n, areas[2].bottom_up.shape[0]))
+    first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, fields32, W32, first, it_first)
+    return first, it_first
+
+
+@njit(cache=True)
+def predict(bottom_up, images, given_positions, given_types, areas, candidates, wiring, fields32, W32, out_positions,
+            out_types, out_v2):
     """Test-time iterations (no pulvinar, no learning) from the V2-L4 pre-responses ``bottom_up`` of raw ``images``.
 
     ``given_positions[s] >= 0`` imposes PM (position-based attention),
     ``given_types[s] >= 0`` imposes TM (object-based attention); -1 is free viewing.
-    ``candidates`` holds, per area, the neurons that may win.
+    ``candidates`` holds, per area, the neurons that may win. With IT reading
+    V1, ``fields32`` and ``W32`` are float32 copies of the V1 fields and of IT's
+    bottom-up weights (:func:`first_it_bottom_up`); otherwise they are unused.
     """
     work = test_work(areas, wiring.object_size)
+    first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32)
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
-            bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work
+            bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work, first[s],
+            it_first[s]
         )
 
 
 @njit(cache=True)
-def respond(bottom_up, images, given_positions, given_types, areas, candidates, wiring, out_positions, out_types,
-            out_v2, responses):
+def respond(bottom_up, images, given_positions, given_types, areas, candidates, wiring, fields32, W32, out_positions,
+            out_types, out_v2, responses):
     """:func:`predict`, also keeping each sample's pre-responses: ``responses`` is (V2, PP, IT, PM, TM), (N, n) each.
 
     V2, PP and IT: the pre-responses of the last iteration (mixed, Eq. 4.10);
     PM and TM: those the motors' answers are read from.
     """
     work = test_work(areas, wiring.object_size)
+    first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32)
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
-            bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work
+            bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work, first[s],
+            it_first[s]
         )
         responses[0][s] = work.v2_pre
         responses[1][s] = work.pp_pre

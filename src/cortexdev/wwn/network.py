@@ -423,11 +423,17 @@ class WhereWhatNetwork(BaseEstimator):
         return np.ascontiguousarray(check_finite_scale("images", images))
 
     def _surround(self, images: np.ndarray) -> np.ndarray:
-        """The centre-surround stage: each image minus its Gaussian blur (``surround_sigma_`` px), or the images as they are."""
+        """The centre-surround stage: each image minus its Gaussian blur (``surround_sigma_`` px), or the images as they are.
+
+        The blur is scikit-image's (``gaussian``, reflected edges) as the matrix it is: rows and columns
+        are each blurred by one (side, side) product (:func:`_blur_operator`), equal to ``gaussian`` to
+        rounding and far faster on small images.
+        """
         sigma = getattr(self, "surround_sigma_", 0.0)  # saved before the stage existed: none
         if sigma == 0.0:
             return images
-        return images - gaussian(images, sigma=(0.0, sigma, sigma), mode="reflect", preserve_range=True)
+        blur = _blur_operator(images.shape[1], sigma)
+        return images - blur @ images @ blur.T
 
     def _pp_gain(self) -> float:
         """The gain of PP's response in V2's top-down input that the network was trained with (``pp_feedback_gain_``)."""
@@ -655,14 +661,18 @@ class WhereWhatNetwork(BaseEstimator):
         candidates = tuple(self._candidates(layer) for layer in self._areas())
         wiring = self._wiring()
         responses = tuple(np.zeros((n, layer.n_neurons)) for layer in self._areas()) if keep else None
+        if wiring.it_pooled:  # the float32 products of each block's first IT cosines (kernels.first_it_bottom_up)
+            fields32, W32 = wiring.v1[0].astype(np.float32), self.it_.bottom_up_.astype(np.float32)
+        else:
+            fields32, W32 = np.zeros((1, 1), dtype=np.float32), np.zeros((1, 1), dtype=np.float32)
         for start, block in self._bottom_up_blocks(images, _CHUNK):
             part = slice(start, start + len(block))
-            outputs = (out_p[part], out_t[part], out_v2[part])
+            args = (block, images[part], given_p[part], given_t[part], areas, candidates, wiring, fields32, W32,
+                    out_p[part], out_t[part], out_v2[part])
             if not keep:
-                kernels.predict(block, images[part], given_p[part], given_t[part], areas, candidates, wiring, *outputs)
+                kernels.predict(*args)
             else:
-                kernels.respond(block, images[part], given_p[part], given_t[part], areas, candidates, wiring, *outputs,
-                                tuple(r[part] for r in responses))
+                kernels.respond(*args, tuple(r[part] for r in responses))
         return WhereWhatPrediction(np.column_stack(np.divmod(out_p, self.n_positions)), out_t, out_v2), responses
 
     def evaluate(self, images, positions, types) -> dict:
@@ -682,6 +692,15 @@ class WhereWhatNetwork(BaseEstimator):
             "position_given": {"recognition": float(np.mean(where_given.types == types))},
             "type_given": {"position_error_px": error(what_given)},
         }
+
+
+@functools.lru_cache(maxsize=8)
+def _blur_operator(side: int, sigma: float) -> np.ndarray:
+    """B (side, side) with ``B @ x`` the Gaussian blur of a line x of ``side`` pixels (scikit-image's ``gaussian``,
+    ``mode="reflect"``): the filter applied to each unit vector, so ``B @ X @ B.T`` blurs an image X."""
+    blur = gaussian(np.eye(side), sigma=(sigma, 0.0), mode="reflect", preserve_range=True)
+    blur.setflags(write=False)
+    return blur
 
 
 _NO_V1 = (np.zeros((1, 1)), 1, np.zeros(1, dtype=np.int64), 1, 0.0)
