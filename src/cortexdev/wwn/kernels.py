@@ -162,10 +162,11 @@ def _window_cosine(image, w, w_norm, r, c, size, mean, x_norm):
 
 @njit(cache=True)
 def v2_bottom_up(images, W, w_norm, size, depth, center, out):
-    """V2-L4 pre-responses (Eq. 5.2) of images, (N, n_v2), one image at a time: what training computes.
+    """V2-L4 pre-responses (Eq. 5.2) of images, (N, n_v2), one image at a time, read in place in float64.
 
-    Prediction computes the same cosines as float32 matrix products over a
-    batch (:meth:`cortexdev.wwn.WhereWhatNetwork.v2_bottom_up`).
+    Training computes the same cosines from the windows it learns
+    (:func:`v2_bottom_up_of_windows`), prediction as float32 matrix products
+    over a batch (:meth:`cortexdev.wwn.WhereWhatNetwork.v2_bottom_up`).
     """
     n_pos = images.shape[1] - size + 1
     for t in range(images.shape[0]):
@@ -179,15 +180,32 @@ def v2_bottom_up(images, W, w_norm, size, depth, center, out):
 
 
 @njit(cache=True)
-def _refresh_v2_bottom_up(image, W, w_norm, size, depth, center, firing, b4):
-    """Eq. 5.2 again for the firing neurons of V2, after they learned."""
-    n_pos = image.shape[0] - size + 1
+def window_norms(windows, out):
+    """out[p] = |windows[p]|: the lengths of :func:`windows_of`'s windows (1, or 0 for a flat one, when scaled)."""
+    for p in range(windows.shape[0]):
+        out[p] = np.sqrt(np.dot(windows[p], windows[p]))
+
+
+@njit(cache=True)
+def v2_bottom_up_of_windows(W, w_norm, windows, x_norms, depth, out):
+    """Eq. 5.2 from one image's windows as training learns them (:func:`windows_of`, mean-centred with
+    ``center``): ``out[i] = cos(W[i], windows[i // depth])``, one contiguous dot product a neuron.
+
+    The same cosines as :func:`v2_bottom_up` on that image, to rounding (the window is centred and,
+    with ``normalize``, scaled before the product instead of after it); ``x_norms`` from :func:`window_norms`.
+    """
+    for i in range(W.shape[0]):
+        p = i // depth
+        out[i] = kernels.cosine(np.dot(W[i], windows[p]), w_norm[i], x_norms[p])
+
+
+@njit(cache=True)
+def _refresh_v2_bottom_up(W, w_norm, windows, x_norms, depth, firing, b4):
+    """Eq. 5.2 again for the firing neurons of V2, after they learned (:func:`v2_bottom_up_of_windows`)."""
     for i in range(W.shape[0]):
         if firing[i]:
             p = i // depth
-            r, c = p // n_pos, p % n_pos
-            mean, x_norm = _window_moments(image, r, c, size, center)
-            b4[i] = _window_cosine(image, W[i], w_norm[i], r, c, size, mean, x_norm)
+            b4[i] = kernels.cosine(np.dot(W[i], windows[p]), w_norm[i], x_norms[p])
 
 
 @njit(cache=True)
@@ -351,7 +369,7 @@ def _v2_winner(v2, pp, it, b4, work, it_work, pulvinar, cls, wiring, now, last_f
 
 
 @njit(cache=True)
-def v2_step(v2, pp, it, image, windows, z2, b4, pulvinar, cls, wiring, now, traces, flat, y2, work, it_work):
+def v2_step(v2, pp, it, windows, x_norms, z2, b4, pulvinar, cls, wiring, now, traces, flat, y2, work, it_work):
     """V2 in one training iteration (Eq. 5.1-5.7): compete under the pulvinar, learn, send the winner on.
 
     On return ``y2`` holds the top-1 response alone (Eq. 5.6), ``b4`` the
@@ -368,7 +386,7 @@ def v2_step(v2, pp, it, image, windows, z2, b4, pulvinar, cls, wiring, now, trac
     offsets = wiring.offsets if now < wiring.hood_samples else wiring.winner_only
     kernels.fire_winner(winner, post, offsets, v2.grid, firing, y2)
     kernels.hebbian_update(v2, windows, work.rows, z2, True, y2, firing)
-    _refresh_v2_bottom_up(image, v2.bottom_up, v2.bottom_norms, wiring.object_size, v2.grid[2], wiring.center, firing, b4)
+    _refresh_v2_bottom_up(v2.bottom_up, v2.bottom_norms, windows, x_norms, v2.grid[2], firing, b4)
     for i in range(n2):
         if firing[i]:
             traces.v2_last_fired[i] = now
@@ -434,6 +452,7 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
     depth, n_pos = v2.grid[2], v2.grid[1]
     size = wiring.object_size
     windows = np.empty((n_pos * n_pos, size * size))
+    x_norms = np.empty(n_pos * n_pos)
     work = [scratch(area, np.zeros(area.bottom_up.shape[0], dtype=np.int64)) for area in areas]
     work[0] = scratch(v2, np.arange(n2) // depth)
     b4 = np.empty((1, n2))
@@ -450,7 +469,8 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
         hood = now < wiring.hood_samples
         premotor_offsets = wiring.offsets if hood and wiring.hood_all_layers else wiring.winner_only
         windows_of(images[s], size, wiring.center, wiring.normalize, windows)
-        v2_bottom_up(images[s : s + 1], v2.bottom_up, v2.bottom_norms, size, depth, wiring.center, b4)
+        window_norms(windows, x_norms)
+        v2_bottom_up_of_windows(v2.bottom_up, v2.bottom_norms, windows, x_norms, depth, b4[0])
         for i in range(n2):
             p = i // depth
             pulvinar[i] = abs(p // n_pos - pr) <= 1 and abs(p % n_pos - pc) <= 1  # the 3 x 3 x depth window of Eq. 5.1
@@ -458,7 +478,7 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
         flat = stimuli[s].ravel()
         coded = -1  # the position whose V1 code IT's cosines hold
         for _ in range(wiring.n_iterations):
-            w2 = v2_step(v2, pp, it, images[s], windows, z2, b4[0], pulvinar, cls, wiring, now, traces, flat, y2,
+            w2 = v2_step(v2, pp, it, windows, x_norms, z2, b4[0], pulvinar, cls, wiring, now, traces, flat, y2,
                          work[0], work[2])
             kernels.sparse_cosine(pp.bottom_up, pp.bottom_norms, y2, work[1].bottom)
             premotor_step(pp, y2, position, wiring.separate, wiring.premotor_recruit_below, 0.0, premotor_offsets,

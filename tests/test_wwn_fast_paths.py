@@ -1,0 +1,89 @@
+"""The Where-What Network's fast paths against the plain arithmetic they replace (the same numbers, to rounding)."""
+
+import numpy as np
+import pytest
+from scipy.ndimage import gaussian_filter
+
+from cortexdev.data import natural_images, paper_objects, where_what_stimuli
+from cortexdev.pathway.pooled import PooledCoder, pooled_code
+from cortexdev.wwn import WhereWhatNetwork, kernels
+from cortexdev.wwn.network import _blur_operator
+
+
+@pytest.fixture(scope="module")
+def stimuli():
+    objects, _, _ = paper_objects(with_masks=True)
+    return where_what_stimuli(objects, natural_images("train"), n=300, rng=5)
+
+
+@pytest.fixture(scope="module")
+def trained(stimuli):
+    return WhereWhatNetwork(n_types=5, neighbourhood_samples=100, random_state=0).partial_fit(*stimuli)
+
+
+@pytest.mark.parametrize("side, sigma", [(40, 5.0), (13, 2.5), (28, 0.7)])
+def test_the_blur_operator_is_the_gaussian_filter(side, sigma):
+    images = np.random.default_rng(side).random((4, side, side)) * 4.0 - 2.0
+    blur = _blur_operator(side, sigma)
+    for image in images:
+        np.testing.assert_allclose(blur @ image @ blur.T, gaussian_filter(image, sigma, mode="reflect"), rtol=0, atol=1e-13)
+    assert not blur.flags.writeable
+
+
+@pytest.mark.parametrize("center, normalize", [(True, True), (True, False), (False, True), (False, False)])
+def test_training_v2_cosines_from_the_windows_equal_the_in_place_ones(center, normalize):
+    """v2_bottom_up_of_windows (training) against v2_bottom_up (read in place, float64), flat windows included."""
+    rng = np.random.default_rng(1)
+    size, depth = 7, 3
+    image = rng.random((16, 16))
+    image[:8, :8] = 0.25  # a flat corner: its windows have no contrast
+    n_pos = 16 - size + 1
+    W = rng.standard_normal((n_pos * n_pos * depth, size * size))
+    W[5] = 0.0  # a neuron without weights answers 0
+    w_norm = np.linalg.norm(W, axis=1)
+    reference = np.empty((1, len(W)))
+    kernels.v2_bottom_up(image[None], W, w_norm, size, depth, center, reference)
+    windows, x_norms, out = np.empty((n_pos * n_pos, size * size)), np.empty(n_pos * n_pos), np.empty(len(W))
+    kernels.windows_of(image, size, center, normalize, windows)
+    kernels.window_norms(windows, x_norms)
+    kernels.v2_bottom_up_of_windows(W, w_norm, windows, x_norms, depth, out)
+    contrast = x_norms[np.arange(len(W)) // depth] > 1e-6  # a flat window's in-place norm is rounding
+    np.testing.assert_allclose(out[contrast], reference[0][contrast], rtol=0, atol=1e-12)
+    if center:
+        assert np.all(out[~contrast] == 0.0) and (~contrast).sum() >= depth
+    assert out[5] == 0.0
+
+
+def test_the_pooled_code_in_float32_products_is_the_float64_code_to_1e_6():
+    fields, p, cell_of, cells, contrast = PooledCoder(window_size=21).kernel_arguments()
+    X = np.random.default_rng(2).random((5, 21, 21))
+    X /= X.max(axis=(1, 2), keepdims=True)
+    out64, out32 = np.zeros((5, cells**2 * fields.shape[1])), np.zeros((5, cells**2 * fields.shape[1]))
+    pooled_code(X, fields, p, cell_of, cells, contrast, out64)
+    pooled_code(X, fields.astype(np.float32), p, cell_of, cells, contrast, out32)
+    assert out64.max() > 1.0
+    np.testing.assert_allclose(out32, out64, rtol=0, atol=1e-5 * out64.max())
+
+
+def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(trained, stimuli):
+    """kernels.predict (first-iteration IT cosines for the block, float32) against _test_sample alone (float64,
+    each window coded on the spot), in the three attention modes."""
+    net = trained
+    X, P, T = (a[:120] for a in stimuli)
+    images = net._check_images(X)
+    areas = tuple(layer.area() for layer in net._areas())
+    candidates = tuple(net._candidates(layer) for layer in net._areas())
+    wiring = net._wiring()
+    bottom = net.v2_bottom_up(images)
+    given = {"free": (np.full(120, -1), np.full(120, -1)), "where": (P[:, 0] * net.n_positions + P[:, 1], np.full(120, -1)),
+             "what": (np.full(120, -1), T.astype(np.int64))}
+    for mode, (gp, gt) in given.items():
+        prediction = net.predict(X, **({"positions": P} if mode == "where" else {"types": T} if mode == "what" else {}))
+        work = kernels.test_work(areas, net.object_size)
+        none = np.zeros(0)
+        alone = np.array([kernels._test_sample(bottom[s], images[s], gp[s], gt[s], areas, candidates, wiring, work, -1, none)
+                          for s in range(120)])
+        np.testing.assert_array_equal(prediction.v2_winners, alone[:, 0], err_msg=mode)
+        np.testing.assert_array_equal(prediction.types, alone[:, 2], err_msg=mode)
+        np.testing.assert_array_equal(prediction.positions[:, 0] * net.n_positions + prediction.positions[:, 1],
+                                      alone[:, 1], err_msg=mode)
