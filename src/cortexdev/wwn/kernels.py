@@ -60,6 +60,8 @@ class Wiring(NamedTuple):
     """With ``it_pooled``: an IT winner whose bottom-up cosine is below this gives way to an unfired neuron."""
     v1: tuple
     """With ``it_pooled``, the V1 code's constants (fields (p*p, F), patch p, cell_of, cells per side, contrast floor)."""
+    v2_shared: bool
+    """V2's bottom-up weights are ``depth`` templates shared by every position (:func:`share_template`)."""
 
 
 class Scratch(NamedTuple):
@@ -197,6 +199,47 @@ def v2_bottom_up_of_windows(W, w_norm, windows, x_norms, depth, out):
     for i in range(W.shape[0]):
         p = i // depth
         out[i] = kernels.cosine(np.dot(W[i], windows[p]), w_norm[i], x_norms[p])
+
+
+@njit(cache=True)
+def shared_bottom_up(templates, t_norms, windows, x_norms, depth, out):
+    """:func:`v2_bottom_up_of_windows` with shared templates: ``out[i] = cos(templates[i % depth], windows[i // depth])``."""
+    for i in range(out.shape[0]):
+        d = i % depth
+        out[i] = kernels.cosine(np.dot(templates[d], windows[i // depth]), t_norms[d], x_norms[i // depth])
+
+
+@njit(cache=True)
+def share_template(v2, winner, windows, x_norms, templates, t_norms, firing, b4, last_fired, now):
+    """With shared templates, after V2 learned: the winner's new weights become its depth's template.
+
+    Every neuron of that depth takes the template's age and counts as having
+    fired now (so no position of a shared template idles), and its bottom-up
+    cosine is that of the template at its window; a firing neighbour's own
+    update of its (stale) row is discarded, its cosine the template's. The
+    rows are written back by :func:`broadcast_templates` after the call.
+    """
+    depth = v2.grid[2]
+    d = winner % depth
+    templates[d] = v2.bottom_up[winner]
+    t_norms[d] = v2.bottom_norms[winner]
+    age = v2.ages[winner]
+    for i in range(b4.shape[0]):
+        if i % depth == d:
+            v2.ages[i] = age
+            last_fired[i] = now
+        if i % depth == d or firing[i]:
+            e = i % depth
+            b4[i] = kernels.cosine(np.dot(templates[e], windows[i // depth]), t_norms[e], x_norms[i // depth])
+
+
+@njit(cache=True)
+def broadcast_templates(v2, templates, t_norms):
+    """Every V2 neuron's bottom-up weights and norm from its depth's shared template."""
+    depth = v2.grid[2]
+    for i in range(v2.bottom_up.shape[0]):
+        v2.bottom_up[i] = templates[i % depth]
+        v2.bottom_norms[i] = t_norms[i % depth]
 
 
 @njit(cache=True)
@@ -369,7 +412,8 @@ def _v2_winner(v2, pp, it, b4, work, it_work, pulvinar, cls, wiring, now, last_f
 
 
 @njit(cache=True)
-def v2_step(v2, pp, it, windows, x_norms, z2, b4, pulvinar, cls, wiring, now, traces, flat, y2, work, it_work):
+def v2_step(v2, pp, it, windows, x_norms, z2, b4, pulvinar, cls, wiring, now, traces, flat, y2, work, it_work,
+            templates, t_norms):
     """V2 in one training iteration (Eq. 5.1-5.7): compete under the pulvinar, learn, send the winner on.
 
     On return ``y2`` holds the top-1 response alone (Eq. 5.6), ``b4`` the
@@ -385,8 +429,14 @@ def v2_step(v2, pp, it, windows, x_norms, z2, b4, pulvinar, cls, wiring, now, tr
     # Lateral excitation: neighbours learn with the winner (§5.7.1) ...
     offsets = wiring.offsets if now < wiring.hood_samples else wiring.winner_only
     kernels.fire_winner(winner, post, offsets, v2.grid, firing, y2)
+    if wiring.v2_shared:  # the winner learns its depth's template
+        v2.bottom_up[winner] = templates[winner % v2.grid[2]]
+        v2.bottom_norms[winner] = t_norms[winner % v2.grid[2]]
     kernels.hebbian_update(v2, windows, work.rows, z2, True, y2, firing)
-    _refresh_v2_bottom_up(v2.bottom_up, v2.bottom_norms, windows, x_norms, v2.grid[2], firing, b4)
+    if wiring.v2_shared:
+        share_template(v2, winner, windows, x_norms, templates, t_norms, firing, b4, traces.v2_last_fired, now)
+    else:
+        _refresh_v2_bottom_up(v2.bottom_up, v2.bottom_norms, windows, x_norms, v2.grid[2], firing, b4)
     for i in range(n2):
         if firing[i]:
             traces.v2_last_fired[i] = now
@@ -453,6 +503,8 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
     size = wiring.object_size
     windows = np.empty((n_pos * n_pos, size * size))
     x_norms = np.empty(n_pos * n_pos)
+    # Shared templates (wiring.v2_shared): every position's row of a depth holds its template on entry.
+    templates, t_norms = v2.bottom_up[:depth].copy(), v2.bottom_norms[:depth].copy()
     work = [scratch(area, np.zeros(area.bottom_up.shape[0], dtype=np.int64)) for area in areas]
     work[0] = scratch(v2, np.arange(n2) // depth)
     b4 = np.empty((1, n2))
@@ -470,7 +522,10 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
         premotor_offsets = wiring.offsets if hood and wiring.hood_all_layers else wiring.winner_only
         windows_of(images[s], size, wiring.center, wiring.normalize, windows)
         window_norms(windows, x_norms)
-        v2_bottom_up_of_windows(v2.bottom_up, v2.bottom_norms, windows, x_norms, depth, b4[0])
+        if wiring.v2_shared:
+            shared_bottom_up(templates, t_norms, windows, x_norms, depth, b4[0])
+        else:
+            v2_bottom_up_of_windows(v2.bottom_up, v2.bottom_norms, windows, x_norms, depth, b4[0])
         for i in range(n2):
             p = i // depth
             pulvinar[i] = abs(p // n_pos - pr) <= 1 and abs(p % n_pos - pc) <= 1  # the 3 x 3 x depth window of Eq. 5.1
@@ -479,7 +534,7 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
         coded = -1  # the position whose V1 code IT's cosines hold
         for _ in range(wiring.n_iterations):
             w2 = v2_step(v2, pp, it, windows, x_norms, z2, b4[0], pulvinar, cls, wiring, now, traces, flat, y2,
-                         work[0], work[2])
+                         work[0], work[2], templates, t_norms)
             kernels.sparse_cosine(pp.bottom_up, pp.bottom_norms, y2, work[1].bottom)
             premotor_step(pp, y2, position, wiring.separate, wiring.premotor_recruit_below, 0.0, premotor_offsets,
                           traces.pp_crs, traces.pp_class_counts, flat, yp, work[1])
@@ -502,6 +557,8 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
             motor_step(tm, yi, cls, work[4])
             z2[:npp] = wiring.pp_gain * yp
             z2[npp:] = yi
+    if wiring.v2_shared:
+        broadcast_templates(v2, templates, t_norms)
 
 
 @njit(cache=True, inline="always")

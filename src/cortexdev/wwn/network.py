@@ -35,6 +35,8 @@ IT_INPUT_DEFAULT = "pooled"
 """Default ``it_input``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
 IT_K_DEFAULT = 1
 """Default ``it_k``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
+V2_SHARED_DEFAULT = False
+"""Default ``v2_shared``: off, because the validation on the paper task found shared templates worse there (docs/benchmarks.md)."""
 IT_RECRUIT_DEFAULT = 0.9
 """Default ``it_recruit_below``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
 IT_INPUTS = ("v2", "pooled")
@@ -178,6 +180,21 @@ class WhereWhatNetwork(BaseEstimator):
         off): V2 sees each image minus its Gaussian blur of this width (px);
         callers pass raw images. Default 5. A network keeps the width it was
         first trained with (``surround_sigma_``).
+    v2_shared : bool
+        V2's bottom-up weights are ``v2_depth`` templates shared by every
+        position, an addition (False is the dissertation: a template per
+        neuron). Neuron (r, c, d) reads template d at its window, so a
+        template learns from every presentation wherever the object is,
+        instead of from the few at its own position; the winner's update is
+        its template's, the other neurons of its depth take the template's
+        age, and a neighbour's bottom-up update is not kept (top-down weights,
+        V2's L2/3, stay each neuron's own). Default False. With classes of
+        instances, True cut the validation's position error from 1.69 px to
+        0.66 px and raised recognition from 72.1 % to 75.3 %; on the paper
+        task's five fixed objects it raised the error from 0.70 px to 1.04 px
+        (docs/benchmarks.md, "Issue 17: shared V2 templates"), so it is the
+        setting to pass for classes with within-class variation. A network
+        keeps the setting it was first trained with (``v2_shared_``).
     it_input : {"pooled", "v2"}
         What IT ("what") reads bottom-up, an addition ("v2" is Eq. 5.3: V2's
         response). "pooled" (default): the pooled V1 code of the window that
@@ -249,6 +266,7 @@ class WhereWhatNetwork(BaseEstimator):
         type_gate=TYPE_GATE_DEFAULT,
         pp_feedback_gain=PP_FEEDBACK_DEFAULT,
         surround_sigma=SURROUND_DEFAULT,
+        v2_shared=V2_SHARED_DEFAULT,
         it_input=IT_INPUT_DEFAULT,
         it_k=IT_K_DEFAULT,
         it_recruit_below=IT_RECRUIT_DEFAULT,
@@ -283,6 +301,7 @@ class WhereWhatNetwork(BaseEstimator):
         self.type_gate = type_gate
         self.pp_feedback_gain = pp_feedback_gain
         self.surround_sigma = surround_sigma
+        self.v2_shared = v2_shared
         self.it_input = it_input
         self.it_k = it_k
         self.it_recruit_below = it_recruit_below
@@ -290,7 +309,8 @@ class WhereWhatNetwork(BaseEstimator):
         self.random_state = random_state
 
     # ------------------------------------------------------------------ sizes
-    _params_before_saved = {"type_gate": 0.0, "pp_feedback_gain": 1.0, "it_input": "v2", "it_k": 1, "it_recruit_below": 0.0}
+    _params_before_saved = {"type_gate": 0.0, "pp_feedback_gain": 1.0, "it_input": "v2", "it_k": 1, "it_recruit_below": 0.0,
+                            "v2_shared": False}
     """The values of parameters added later, for files saved before them (see :func:`cortexdev.io.load`)."""
 
     @property
@@ -314,6 +334,8 @@ class WhereWhatNetwork(BaseEstimator):
             "pp_feedback_gain", "it_recruit_below",
         ):
             check_unit_interval(name, getattr(self, name))
+        if not isinstance(self.v2_shared, (bool, np.bool_)):
+            raise TypeError(f"v2_shared must be True or False, got {type(self.v2_shared).__name__} {self.v2_shared!r}")
         if not isinstance(self.it_input, str) or self.it_input not in IT_INPUTS:
             raise ValueError(f"it_input must be one of {IT_INPUTS}, got {self.it_input!r}")
         if self.it_input == "pooled" and self.object_size < _V1_PATCH:
@@ -403,6 +425,10 @@ class WhereWhatNetwork(BaseEstimator):
         self.n_samples_seen_ = 0
         self.surround_sigma_ = float(self.surround_sigma)
         self.pp_feedback_gain_ = float(self.pp_feedback_gain)
+        self.v2_shared_ = bool(self.v2_shared)
+        if self.v2_shared_:  # every position starts from its depth's template: the first position's initial weights
+            W = self.v2_.bottom_up_
+            W[:] = W[np.arange(len(W)) % self.v2_depth]
         self.v2_last_fired_ = np.full(self.v2_.n_neurons, -1, dtype=np.int64)
 
     # -------------------------------------------------------------- checking
@@ -510,6 +536,7 @@ class WhereWhatNetwork(BaseEstimator):
             winner_only=neighbourhood_offsets(None), it_pooled=self.it_input == "pooled", it_k=int(self.it_k),
             it_recruit_below=float(self.it_recruit_below) if self.it_input == "pooled" else 0.0,
             v1=_v1_constants(int(self.object_size)) if self.it_input == "pooled" else _NO_V1,
+            v2_shared=bool(getattr(self, "v2_shared_", self.v2_shared)),  # saved before the option: not shared
         )
 
     def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
