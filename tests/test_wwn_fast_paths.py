@@ -66,8 +66,8 @@ def test_the_pooled_code_in_float32_products_is_the_float64_code_to_1e_6():
 
 
 def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(trained, stimuli):
-    """kernels.predict (first-iteration IT cosines for the block, float32) against _test_sample alone (float64,
-    each window coded on the spot), in the three attention modes."""
+    """kernels.predict (first-iteration IT cosines for the block) against _test_sample alone (each window coded
+    on the spot), in the three attention modes."""
     net = trained
     X, P, T = (a[:120] for a in stimuli)
     images = net._check_images(X)
@@ -81,8 +81,9 @@ def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(t
         prediction = net.predict(X, **({"positions": P} if mode == "where" else {"types": T} if mode == "what" else {}))
         work = kernels.test_work(areas, net.object_size)
         none = np.zeros(0)
-        alone = np.array([kernels._test_sample(bottom[s], images[s], gp[s], gt[s], areas, candidates, wiring, work, -1, none)
-                          for s in range(120)])
+        W32 = net.it_.bottom_up_.astype(np.float32)
+        alone = np.array([kernels._test_sample(bottom[s], images[s], gp[s], gt[s], areas, candidates, wiring, work, -1, none,
+                                               W32) for s in range(120)])
         np.testing.assert_array_equal(prediction.v2_winners, alone[:, 0], err_msg=mode)
         np.testing.assert_array_equal(prediction.types, alone[:, 2], err_msg=mode)
         np.testing.assert_array_equal(prediction.positions[:, 0] * net.n_positions + prediction.positions[:, 1],

@@ -653,12 +653,13 @@ def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, field
 
 
 @njit(cache=True)
-def _test_sample(bottom_up, image, given_position, given_type, areas, candidates, wiring, work, first, it_first):
+def _test_sample(bottom_up, image, given_position, given_type, areas, candidates, wiring, work, first, it_first, W32):
     """One sample's test-time iterations (no pulvinar, no learning); returns (V2 winner, PM winner, TM winner).
 
     ``image`` is the raw image (IT's V1 code reads it, when IT reads V1);
     ``it_first`` holds IT's bottom-up cosines at the window of position ``first``
-    (:func:`first_it_bottom_up`; ``first`` < 0: none).
+    (:func:`first_it_bottom_up`; ``first`` < 0: none); a window coded on the spot is read through ``W32``,
+    the float32 copy of IT's weights (:func:`dense_cosine32`).
     ``work`` keeps every area's pre-response of the last iteration (PM's and TM's of the final responses).
     """
     v2, pp, it, pm, tm = areas
@@ -685,7 +686,7 @@ def _test_sample(bottom_up, image, given_position, given_type, areas, candidates
                     work.it_bottom[:] = it_first
                 else:
                     attended_code(image, p // n_pos, p % n_pos, wiring.object_size, wiring.v1, work.window, work.code)
-                    dense_cosine(it.bottom_up, it.bottom_norms, work.code[0], work.it_bottom)
+                    dense_cosine32(W32, it.bottom_norms, work.code[0], work.it_bottom)
                 coded = p
         else:
             kernels.sparse_cosine(it.bottom_up, it.bottom_norms, work.y2, work.it_bottom)
@@ -726,7 +727,7 @@ def predict(bottom_up, images, given_positions, given_types, areas, candidates, 
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
             bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work, first[s],
-            it_first[s]
+            it_first[s], W32
         )
 
 
@@ -743,7 +744,7 @@ def respond(bottom_up, images, given_positions, given_types, areas, candidates, 
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
             bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work, first[s],
-            it_first[s]
+            it_first[s], W32
         )
         responses[0][s] = work.v2_pre
         responses[1][s] = work.pp_pre
