@@ -308,18 +308,9 @@ def attended_code(image, r, c, size, v1, window, out):
 
 
 @njit(cache=True)
-def dense_cosine(W, w_norm, x, out):
-    """out[i] = cos(W[i], x) for a dense x: one matrix-vector product (BLAS)."""
-    dots = W @ x
-    x_norm = np.sqrt(np.dot(x, x))
-    for i in range(W.shape[0]):
-        out[i] = kernels.cosine(dots[i], w_norm[i], x_norm)
-
-
-@njit(cache=True)
 def dense_cosine32(W32, w_norm, x, out):
-    """:func:`dense_cosine` with a float32 copy ``W32`` of the weights: the product in float32 (about 1e-7
-    relative; half the memory read), the norms those of the float64 weights ``w_norm`` and of ``x``."""
+    """out[i] = cos(W[i], x) for a dense x, one matrix-vector product (BLAS) with ``W32``, a float32 copy of
+    the weights W (about 1e-7 relative; half the memory read); the norms are those of W, ``w_norm``, and of ``x``."""
     dots = W32 @ x.astype(np.float32)
     x_norm = np.sqrt(np.dot(x, x))
     for i in range(W32.shape[0]):
