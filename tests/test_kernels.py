@@ -15,7 +15,8 @@ from cortexdev.plasticity import AmnesicSchedule, learning_rate
 from cortexdev.wwn import WhereWhatNetwork, kernels
 
 TINY = dict(n_types=3, input_size=10, object_size=5, v2_depth=2, pp_grid=(4, 4), it_grid=(3, 3),
-            neighbourhood_samples=20, idle_samples=8, it_input="v2")  # the reference's IT reads V2 (Eq. 5.3)
+            neighbourhood_samples=20, idle_samples=8, it_input="v2",  # the reference's IT reads V2 (Eq. 5.3)
+            v2_shared=False)  # and each V2 neuron has its own template
 
 
 def _stimuli(n, seed, size=10, object_size=5, n_types=3):
@@ -91,7 +92,8 @@ def naive_train(net, images, positions, types):
             r, c = divmod(i // depth, n_pos)
             win[i] = _window(V[t], r, c, s, net.center_windows)
         b4 = np.array([_cos(W2[i], win[i]) for i in range(n2)])
-        pulvinar = [i for i in range(n2) if abs(i // depth // n_pos - pr) <= 1 and abs(i // depth % n_pos - pc) <= 1]
+        reach = net.pulvinar_radius_
+        pulvinar = [i for i in range(n2) if abs(i // depth // n_pos - pr) <= reach and abs(i // depth % n_pos - pc) <= reach]
         z2 = np.zeros(npp + nit)
         for _ in range(net.n_iterations):
             b23 = np.array([_cos(T2[i], z2) for i in range(n2)])
@@ -151,7 +153,7 @@ def naive_train(net, images, positions, types):
 @pytest.fixture(scope="module")
 def tiny():
     X, P, T = _stimuli(60, seed=0)
-    net = WhereWhatNetwork(**TINY, random_state=0)
+    net = WhereWhatNetwork(**TINY, pulvinar_radius=1, random_state=0)
     net.partial_fit(X[:1], P[:1], T[:1])
     return net, X, P, T
 
@@ -173,10 +175,25 @@ def test_training_equals_the_per_neuron_reference(tiny):
         np.testing.assert_array_equal(layer.ages_, ages, err_msg=name)
 
 
+def test_training_with_a_one_position_pulvinar_equals_the_reference():
+    """``pulvinar_radius=0``: the reference's pulvinar holds the object's position alone (prediction does not read it)."""
+    X, P, T = _stimuli(60, seed=0)
+    net = WhereWhatNetwork(**TINY, pulvinar_radius=0, random_state=0).partial_fit(X[:1], P[:1], T[:1])
+    reference = naive_train(net, X[1:], P[1:], T[1:])
+    net.partial_fit(X[1:], P[1:], T[1:])
+    for name, layer in (("v2", net.v2_), ("pp", net.pp_), ("it", net.it_)):
+        W, Tt, ages = reference[name]
+        np.testing.assert_allclose(layer.bottom_up_, W, atol=1e-10, err_msg=name)
+        np.testing.assert_allclose(layer.top_down_, Tt, atol=1e-10, err_msg=name)
+        np.testing.assert_array_equal(layer.ages_, ages, err_msg=name)
+    fired = np.flatnonzero(net.v2_last_fired_ > TINY["neighbourhood_samples"]) // net.v2_depth
+    assert set(zip(*np.divmod(fired, net.n_positions))) <= set(map(tuple, P.tolist()))
+
+
 def test_the_reference_run_recruits_and_leaves_the_neighbourhood_phase(tiny):
     """The comparison above passes through recruitment and both phases (else it would test less than it says)."""
     net, X, P, T = tiny
-    fresh = WhereWhatNetwork(**TINY, random_state=0)
+    fresh = WhereWhatNetwork(**TINY, pulvinar_radius=1, random_state=0)
     fresh.partial_fit(X[:1], P[:1], T[:1])
     fired_once = fresh.v2_.ages_ > 1
     fresh.partial_fit(X[1:], P[1:], T[1:])

@@ -14,6 +14,9 @@ from cortexdev.wwn import WhereWhatNetwork
 from cortexdev.wwn.network import SURROUND_DEFAULT
 from cortexdev.wwn.figures import class_statistics
 
+PER_NEURON = dict(v2_shared=False, pulvinar_radius=1)
+"""The dissertation's V2: a template per neuron, learned in Eq. 5.1's 3 x 3 pulvinar window."""
+
 
 @pytest.fixture(scope="module")
 def paper():
@@ -31,15 +34,24 @@ def garments():
     return resize(items, (5, 21, 21), anti_aliasing=True)
 
 
-@pytest.fixture(scope="module")
-def trained(paper):
+def _two_epochs(objects, **params):
     """Two epochs of the paper task (§5.8), tested on held-out backgrounds."""
-    objects, _, _ = paper
-    net = WhereWhatNetwork(n_types=5, random_state=0)
+    net = WhereWhatNetwork(n_types=5, random_state=0, **params)
     for epoch in range(2):
         net.partial_fit(*where_what_stimuli(objects, natural_images("train"), rng=epoch))
-    test = where_what_stimuli(objects, natural_images("test"), rng=99)
-    return net, test
+    return net, where_what_stimuli(objects, natural_images("test"), rng=99)
+
+
+@pytest.fixture(scope="module")
+def trained(paper):
+    """The defaults, two epochs of the paper task, tested on held-out backgrounds."""
+    return _two_epochs(paper[0])
+
+
+@pytest.fixture(scope="module")
+def trained_per_neuron(paper):
+    """The dissertation's V2 (:data:`PER_NEURON`), two epochs of the paper task."""
+    return _two_epochs(paper[0], **PER_NEURON)
 
 
 # --------------------------------------------------------------- stimuli
@@ -115,7 +127,7 @@ def test_v2_bottom_up_equals_a_naive_per_neuron_cosine(trained):
 def test_a_first_update_stores_the_centred_window_scaled_by_the_response(paper, normalize):
     """Eq. 5.7 at age 1 (Phi = 1): the winner's weights become y x, x its (centred, optionally unit) window."""
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=1, rng=4)
-    net = WhereWhatNetwork(n_iterations=1, neighbourhood_samples=0, normalize_windows=normalize, random_state=0)
+    net = WhereWhatNetwork(n_iterations=1, neighbourhood_samples=0, normalize_windows=normalize, random_state=0, **PER_NEURON)
     net.partial_fit(X, P, T)
     fired = np.flatnonzero(net.v2_.ages_ > 1)
     assert len(fired) == 1  # top-1, no neighbours
@@ -136,7 +148,7 @@ def test_an_idle_neuron_is_recruited_anew(paper):
     """recruit_below: an idle V2 neuron of the pulvinar window wins a poorly matched pair and starts anew."""
     objects = paper[0]
     X, P, T = where_what_stimuli(objects, natural_images("train"), n=60, rng=6)
-    params = dict(n_iterations=1, neighbourhood_samples=30, random_state=0)
+    params = dict(n_iterations=1, neighbourhood_samples=30, random_state=0, **PER_NEURON)
     net = WhereWhatNetwork(recruit_below=0.0, **params).partial_fit(X[:50], P[:50], T[:50])
     assert net.v2_last_fired_.max() == 49 and net.v2_last_fired_.min() == -1  # when each neuron last fired
     # Recruitment off, or nobody idle: the same network.
@@ -173,7 +185,7 @@ def test_premotor_recruitment_gives_each_new_position_its_own_pp_neuron(paper):
     _, first = np.unique(P[:, 0] * 20 + P[:, 1], return_index=True)
     keep = np.sort(first)[:300]  # 300 stimuli at 300 different positions: fewer than the 400 PP neurons
     X, P, T = X[keep], P[keep], T[keep]
-    params = dict(neighbourhood_samples=100, random_state=0)
+    params = dict(neighbourhood_samples=100, random_state=0, **PER_NEURON)
     on = WhereWhatNetwork(premotor_recruit_below=0.5, **params).partial_fit(X, P, T)
     off = WhereWhatNetwork(premotor_recruit_below=0.0, **params).partial_fit(X, P, T)
     served_on = (on.pp_class_counts_ > 0).sum(axis=1)
@@ -248,7 +260,7 @@ def test_the_type_gate_keeps_alike_objects_apart_in_v2(garments):
     test = where_what_stimuli(garments, natural_images("test"), rng=99)
     recognition, shared = {}, {}
     for gate in (0.0, 0.5):
-        net = WhereWhatNetwork(type_gate=gate, it_input="v2", random_state=0)
+        net = WhereWhatNetwork(type_gate=gate, it_input="v2", random_state=0, **PER_NEURON)
         for _ in range(3):
             net.partial_fit(X, P, T)
         recognition[gate] = net.evaluate(*test)["free"]["recognition"]
@@ -263,7 +275,7 @@ def test_the_type_gate_keeps_alike_objects_apart_in_v2(garments):
 def test_pp_feedback_gain_scales_pp_in_v2s_top_down_input(paper):
     """pp_feedback_gain: at 0, PM imposed cannot reach V2 (position given = free viewing); a network keeps its gain."""
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=400, rng=3)
-    params = dict(neighbourhood_samples=200, random_state=0)
+    params = dict(neighbourhood_samples=200, random_state=0, **PER_NEURON)
     deaf = WhereWhatNetwork(pp_feedback_gain=0.0, **params).partial_fit(X, P, T)
     assert not deaf.v2_.top_down_[deaf.v2_.ages_ > 1, : deaf.pp_.n_neurons].any()  # V2 never heard PP
     free, given = deaf.predict(X), deaf.predict(X, positions=P[::-1].copy())
@@ -297,11 +309,20 @@ def test_a_network_saved_before_the_gate_and_the_gain_loads_as_it_was(paper, sav
 def test_learns_where_and_what_on_held_out_backgrounds(trained):
     net, test = trained
     scores = net.evaluate(*test)
-    # Two epochs on the paper task; chance is 20 % and ~10 px.
+    # Two epochs on the paper task; chance is 20 % and ~10 px. The defaults (shared templates learned on centred
+    # windows) find the object within a pixel: 0.69 px here, the per-neuron network below 1.5 px.
+    assert scores["free"]["recognition"] > 0.9
+    assert scores["free"]["position_error_px"] < 1.0
+    assert scores["position_given"]["recognition"] >= scores["free"]["recognition"] - 0.01
+    assert scores["type_given"]["position_error_px"] < 1.0
+
+
+def test_top_down_attention_helps_the_dissertations_network(trained_per_neuron):
+    """§5.8 on the per-neuron V2: imposing the position helps recognition, imposing the type helps localisation."""
+    net, test = trained_per_neuron
+    scores = net.evaluate(*test)
     assert scores["free"]["recognition"] > 0.7
     assert scores["free"]["position_error_px"] < 4.0
-    # Top-down attention helps: imposing the position helps recognition,
-    # imposing the type helps localisation.
     assert scores["position_given"]["recognition"] >= scores["free"]["recognition"]
     assert scores["type_given"]["position_error_px"] <= scores["free"]["position_error_px"]
     # PM reads where the attended V2 neuron sits: within a pixel of it in nearly every image.

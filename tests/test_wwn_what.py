@@ -58,7 +58,8 @@ def test_recruitment_by_match_gives_a_class_several_it_neurons(stimuli):
     """Off, IT holds one neuron per type; on, more, each still serving one type alone."""
     counts = {}
     for below in (0.0, 0.99):
-        net = WhereWhatNetwork(n_types=5, neighbourhood_samples=100, it_recruit_below=below, random_state=0)
+        net = WhereWhatNetwork(n_types=5, neighbourhood_samples=100, it_recruit_below=below, random_state=0,
+                               v2_shared=False, pulvinar_radius=1)  # V2's winner wanders, so IT's code varies
         net.partial_fit(*stimuli)
         fired = net.it_.ages_ > 1
         counts[below] = int(fired.sum())

@@ -207,6 +207,10 @@ _V2_SHARED = typer.Option(
     None, "--v2-shared/--no-v2-shared",
     help="The network's v2_shared: V2's templates shared by every position (default: the network's default).",
 )
+_PULVINAR_RADIUS = typer.Option(
+    None, min=0, help="The network's pulvinar_radius: the training window of positions around the object's "
+                      "(1: Eq. 5.1's 3 x 3; default: the network's default).",
+)
 _IT_K = typer.Option(None, min=1, help="The network's it_k (1: top-1 IT at test time; default: the network's default).")
 _IT_RECRUIT_BELOW = typer.Option(
     None, min=0.0, max=1.0, help="The network's it_recruit_below (0: off; default: the network's default).",
@@ -269,6 +273,7 @@ def wwn(
     it_k: int = _IT_K,
     it_recruit_below: float = _IT_RECRUIT_BELOW,
     v2_shared: bool = _V2_SHARED,
+    pulvinar_radius: int = _PULVINAR_RADIUS,
     seed: int = typer.Option(0, help="Random seed."),
     seeds: str = typer.Option(
         "", help="Comma-separated seeds (e.g. 0,1,2), in place of --seed: the job once per seed, as sweep tasks; "
@@ -287,14 +292,14 @@ def wwn(
     _check_out(out)
     _check_objects(objects)
     network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
-                              it_input, it_k, it_recruit_below, v2_shared)
+                              it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, nearest=nearest,
                     network=network)
     _run_wwn(config, out, variant_epochs=variants, seeds=chosen, workers=workers, scheduler=scheduler)
 
 
 def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
-                    it_input=None, it_k=None, it_recruit_below=None, v2_shared=None) -> dict:
+                    it_input=None, it_k=None, it_recruit_below=None, v2_shared=None, pulvinar_radius=None) -> dict:
     """The WhereWhatNetwork parameters given on the command line (None: the network's default)."""
     from cortexdev.wwn.network import IT_INPUTS
 
@@ -303,7 +308,7 @@ def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_
     given = {
         "surround_sigma": surround_sigma, "recruit_below": recruit_below, "premotor_recruit_below": premotor_recruit_below,
         "type_gate": type_gate, "pp_feedback_gain": pp_feedback_gain, "it_input": it_input, "it_k": it_k,
-        "it_recruit_below": it_recruit_below, "v2_shared": v2_shared,
+        "it_recruit_below": it_recruit_below, "v2_shared": v2_shared, "pulvinar_radius": pulvinar_radius,
     }
     return {name: value for name, value in given.items() if value is not None}
 
@@ -320,6 +325,7 @@ def wwn_validate(
     it_k: int = _IT_K,
     it_recruit_below: float = _IT_RECRUIT_BELOW,
     v2_shared: bool = _V2_SHARED,
+    pulvinar_radius: int = _PULVINAR_RADIUS,
     objects: str = typer.Option("paper", help="'paper', 'fashion-mnist' (its training instances) or a folder of "
                                               "object images (as for `cortexdev wwn`)."),
     seed: int = typer.Option(1, help="Random seed (stimuli and network)."),
@@ -337,7 +343,7 @@ def wwn_validate(
     _check_objects(objects)
     config = Config(epochs=epochs, objects=objects, seed=seed,
                     network=_network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
-                                            it_input, it_k, it_recruit_below, v2_shared))
+                                            it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius))
     chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]
     if chosen is not None:
         from cortexdev.data import natural_image_names

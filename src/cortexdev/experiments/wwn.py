@@ -31,9 +31,10 @@ __all__ = [
     "report", "write", "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
-# The choices a literal reading of §5.3-5.7 leaves open, and the six additions
+# The choices a literal reading of §5.3-5.7 leaves open, and the eight additions
 # (recruitment in V2 and in PP/IT, the centre-surround stage, the type gate,
-# PP's feedback gain, IT reading V1's pooled code), each flipped
+# PP's feedback gain, IT reading V1's pooled code, shared V2 templates, a
+# pulvinar of one position), each flipped
 # alone, and all flipped together (the literal network).
 LITERAL_VARIANTS = {
     "neighbourhood in PP/IT too": {"neighbourhood_layers": "all"},
@@ -48,6 +49,8 @@ LITERAL_VARIANTS = {
     "no type gate in V2": {"type_gate": 0.0},
     "PP feedback at full gain (Eq. 5.3)": {"pp_feedback_gain": 1.0},
     "IT reads V2's response (Eq. 5.3)": {"it_input": "v2"},
+    "a template per V2 neuron": {"v2_shared": False},
+    "3 x 3 pulvinar window (Eq. 5.1)": {"pulvinar_radius": 1},
     "sigmoid g on the pre-responses (Eq. 4.10)": {"g_slope": 5.0},
     "Gaussian-template initialisation (§5.7.1)": {"init": "gaussian"},
 }

@@ -36,6 +36,8 @@ class Wiring(NamedTuple):
     """Scale each centred window to unit length before V2 learns it."""
     pulvinar_winner: int
     """WINDOW_WINNER or GLOBAL_WINNER."""
+    pulvinar_radius: int
+    """The pulvinar window in training: positions within this many of the object's, per axis (1: Eq. 5.1)."""
     separate: bool
     """Eq. 5.4-5.5 read literally (:func:`cortexdev.layers.kernels.mix_separate`)."""
     gamma_v2: float
@@ -505,6 +507,7 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
     window, code = np.zeros((1, size, size)), np.zeros((1, it.bottom_up.shape[1]))
     # IT's weights in float32 for its dense cosines (dense_cosine32), each row copied again after it learns.
     W32 = it.bottom_up.astype(np.float32) if wiring.it_pooled else np.zeros((1, 1), dtype=np.float32)
+    reach = wiring.pulvinar_radius  # 1: the 3 x 3 x depth window of Eq. 5.1
     for s in range(images.shape[0]):
         now = first_sample + s
         pr, pc, cls = positions[s, 0], positions[s, 1], types[s]
@@ -519,7 +522,7 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
             v2_bottom_up_of_windows(v2.bottom_up, v2.bottom_norms, windows, x_norms, depth, b4[0])
         for i in range(n2):
             p = i // depth
-            pulvinar[i] = abs(p // n_pos - pr) <= 1 and abs(p % n_pos - pc) <= 1  # the 3 x 3 x depth window of Eq. 5.1
+            pulvinar[i] = abs(p // n_pos - pr) <= reach and abs(p % n_pos - pc) <= reach  # Eq. 5.1's window
         z2[:] = 0.0
         flat = stimuli[s].ravel()
         coded = -1  # the position whose V1 code IT's cosines hold

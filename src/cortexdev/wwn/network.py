@@ -35,8 +35,10 @@ IT_INPUT_DEFAULT = "pooled"
 """Default ``it_input``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
 IT_K_DEFAULT = 1
 """Default ``it_k``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
-V2_SHARED_DEFAULT = False
-"""Default ``v2_shared``: off, because the validation on the paper task found shared templates worse there (docs/benchmarks.md)."""
+PULVINAR_RADIUS_DEFAULT = 0
+"""Default ``pulvinar_radius``: the object's position alone, chosen with ``v2_shared`` on both tasks' validation (docs/benchmarks.md)."""
+V2_SHARED_DEFAULT = True
+"""Default ``v2_shared``, chosen with ``pulvinar_radius=0`` by the validation on the paper task and on Fashion-MNIST (docs/benchmarks.md)."""
 IT_RECRUIT_DEFAULT = 0.9
 """Default ``it_recruit_below``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
 IT_INPUTS = ("v2", "pooled")
@@ -148,6 +150,16 @@ class WhereWhatNetwork(BaseEstimator):
         "window" (default): under the pulvinar the V2 winner is the best mixed
         pre-response inside the pulvinar window; "global": Eq. 5.4-5.5 read
         literally, a global top-1 of the post-response.
+    pulvinar_radius : int >= 0
+        The pulvinar window in training (Eq. 5.1): V2's winner lies within
+        this many positions of the object's along each axis. 1 is the
+        dissertation's 3 x 3 window; 0 (default), an addition, keeps the
+        winner on the object's position, so that what V2 learns is centred
+        on the object: a shared template learned 1 px off is 1 px off at
+        every position (with ``v2_shared`` and radius 1 the paper task's
+        error was 1.04 px, with radius 0 0.06 px, in validation). A network
+        keeps the radius it was first trained with (``pulvinar_radius_``);
+        files saved before the option load with 1.
     competition : {"mixed", "separate"}
         "mixed" (default): each area mixes its L4 and L2/3 pre-responses, then
         takes the top-1 (Eq. 4.10); "separate": Eq. 5.4-5.5 read literally,
@@ -188,13 +200,13 @@ class WhereWhatNetwork(BaseEstimator):
         instead of from the few at its own position; the winner's update is
         its template's, the other neurons of its depth take the template's
         age, and a neighbour's bottom-up update is not kept (top-down weights,
-        V2's L2/3, stay each neuron's own). Default False. With classes of
-        instances, True cut the validation's position error from 1.69 px to
-        0.66 px and raised recognition from 72.1 % to 75.3 %; on the paper
-        task's five fixed objects it raised the error from 0.70 px to 1.04 px
-        (docs/benchmarks.md, "Issue 17: shared V2 templates"), so it is the
-        setting to pass for classes with within-class variation. A network
-        keeps the setting it was first trained with (``v2_shared_``).
+        V2's L2/3, stay each neuron's own). Default True, with
+        ``pulvinar_radius=0``: in validation on held-out training instances
+        the pair cut Fashion-MNIST's position error from 1.69 px to 0.47 px
+        (72.1 % to 76.4 % recognised) and the paper task's from 0.70 px to
+        0.06 px (docs/benchmarks.md, "Issue 17: a pulvinar of one
+        position"). A network keeps the setting it was first trained with
+        (``v2_shared_``); files saved before the option load unshared.
     it_input : {"pooled", "v2"}
         What IT ("what") reads bottom-up, an addition ("v2" is Eq. 5.3: V2's
         response). "pooled" (default): the pooled V1 code of the window that
@@ -259,6 +271,7 @@ class WhereWhatNetwork(BaseEstimator):
         center_windows=True,
         normalize_windows=True,
         pulvinar_winner="window",
+        pulvinar_radius=PULVINAR_RADIUS_DEFAULT,
         competition="mixed",
         recruit_below=RECRUIT_DEFAULT,
         idle_samples=None,
@@ -294,6 +307,7 @@ class WhereWhatNetwork(BaseEstimator):
         self.center_windows = center_windows
         self.normalize_windows = normalize_windows
         self.pulvinar_winner = pulvinar_winner
+        self.pulvinar_radius = pulvinar_radius
         self.competition = competition
         self.recruit_below = recruit_below
         self.idle_samples = idle_samples
@@ -310,7 +324,7 @@ class WhereWhatNetwork(BaseEstimator):
 
     # ------------------------------------------------------------------ sizes
     _params_before_saved = {"type_gate": 0.0, "pp_feedback_gain": 1.0, "it_input": "v2", "it_k": 1, "it_recruit_below": 0.0,
-                            "v2_shared": False}
+                            "v2_shared": False, "pulvinar_radius": 1}
     """The values of parameters added later, for files saved before them (see :func:`cortexdev.io.load`)."""
 
     @property
@@ -326,7 +340,8 @@ class WhereWhatNetwork(BaseEstimator):
             if not is_int(value) or value < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
 
-        for name, low in (("n_types", 1), ("object_size", 1), ("v2_depth", 1), ("n_iterations", 1), ("it_k", 1)):
+        for name, low in (("n_types", 1), ("object_size", 1), ("v2_depth", 1), ("n_iterations", 1), ("it_k", 1),
+                          ("pulvinar_radius", 0)):
             integer(name, low)
         integer("input_size", self.object_size)
         for name in (
@@ -426,6 +441,7 @@ class WhereWhatNetwork(BaseEstimator):
         self.surround_sigma_ = float(self.surround_sigma)
         self.pp_feedback_gain_ = float(self.pp_feedback_gain)
         self.v2_shared_ = bool(self.v2_shared)
+        self.pulvinar_radius_ = int(self.pulvinar_radius)
         if self.v2_shared_:  # every position starts from its depth's template: the first position's initial weights
             W = self.v2_.bottom_up_
             W[:] = W[np.arange(len(W)) % self.v2_depth]
@@ -460,6 +476,10 @@ class WhereWhatNetwork(BaseEstimator):
             return images
         blur = _blur_operator(images.shape[1], sigma)
         return images - blur @ images @ blur.T
+
+    def _pulvinar_radius(self) -> int:
+        """The radius the network was first trained with (files saved before the option: Eq. 5.1's 1)."""
+        return int(getattr(self, "pulvinar_radius_", 1))
 
     def _pp_gain(self) -> float:
         """The gain of PP's response in V2's top-down input that the network was trained with (``pp_feedback_gain_``)."""
@@ -526,7 +546,8 @@ class WhereWhatNetwork(BaseEstimator):
         one_epoch = self.n_types * self.n_positions**2
         return kernels.Wiring(
             object_size=int(self.object_size), center=bool(self.center_windows), normalize=bool(self.normalize_windows),
-            pulvinar_winner=_PULVINAR_WINNERS[self.pulvinar_winner], separate=self.competition == "separate",
+            pulvinar_winner=_PULVINAR_WINNERS[self.pulvinar_winner], pulvinar_radius=self._pulvinar_radius(),
+            separate=self.competition == "separate",
             gamma_v2=float(self.gamma_v2), n_iterations=int(self.n_iterations),
             hood_samples=one_epoch if self.neighbourhood_samples is None else int(self.neighbourhood_samples),
             hood_all_layers=self.neighbourhood_layers == "all", recruit_below=float(self.recruit_below),

@@ -27,8 +27,9 @@ def check_network_state(net) -> None:
     ``n_samples_seen_`` an int >= 0; where present (older files lack
     them) ``v2_last_fired_`` int64 (V2 size,) in [-1, n_samples_seen_ - 1],
     ``surround_sigma_`` in [0, input_size**2] (a wider blur is flat over
-    the image), ``pp_feedback_gain_`` in [0, 1] and ``v2_shared_`` a bool,
-    True only when every position's V2 weights of a depth are that depth's one template.
+    the image), ``pp_feedback_gain_`` in [0, 1], ``pulvinar_radius_`` an
+    int in [0, positions - 1] and ``v2_shared_`` a bool, True only when
+    every position's V2 weights of a depth are that depth's one template.
     """
     sizes = (net.input_size, net.object_size, net.v2_depth)
     if all(is_int(size) and size >= 1 for size in sizes) and net.input_size >= net.object_size:
@@ -62,6 +63,8 @@ def check_network_state(net) -> None:
         value = state.get(name, 0.0)
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0.0 <= value <= high:
             raise ValueError(f"{name} must be a number in [0, {high:g}], got {value!r}")
+    if "pulvinar_radius_" in state:
+        check_int("pulvinar_radius_", state["pulvinar_radius_"], high=n_pos - 1)
     shared = state.get("v2_shared_", False)
     if not isinstance(shared, (bool, np.bool_)):
         raise TypeError(f"v2_shared_ must be True or False, got {type(shared).__name__} {shared!r}")
