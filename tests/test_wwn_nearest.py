@@ -50,7 +50,12 @@ def test_its_own_instances_on_new_backgrounds_are_found_exactly(instances):
         SlidingWindowNearest().fit([rng.random((9, 9)), rng.random((9, 9))])
 
 
-def test_the_modes_agree_with_the_scores(instances):
+@pytest.mark.parametrize("images_per_block", [None, 3], ids=["one block", "blocks of 3 images"])
+def test_the_modes_agree_with_the_scores(instances, images_per_block, monkeypatch):
+    from cortexdev.experiments import wwn_nearest
+
+    if images_per_block:  # the scores' budget holds 3 images' of 16 windows x 5 instances
+        monkeypatch.setattr(wwn_nearest, "_SCORES_PER_BLOCK", images_per_block * 16 * 5)
     objects, masks = instances
     rng = np.random.default_rng(4)
     images, positions, types = rng.random((20, 12, 12)), rng.integers(0, 4, (20, 2)), rng.integers(0, 2, 20)

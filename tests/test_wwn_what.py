@@ -5,6 +5,7 @@ import pytest
 
 from cortexdev import io
 from cortexdev.data import natural_images, paper_objects, where_what_stimuli
+from cortexdev.data.fashion import FASHION_MNIST_DIR
 from cortexdev.pathway.pooled import PooledCoder
 from cortexdev.wwn import WhereWhatNetwork, kernels
 from cortexdev.wwn.network import _v1_constants
@@ -101,3 +102,30 @@ def test_it_reads_v1_not_v2_and_the_network_still_learns(pooled, stimuli, tmp_pa
     io.save(net, tmp_path / "net.safetensors")
     loaded = io.load(tmp_path / "net.safetensors")
     np.testing.assert_array_equal(loaded.predict(X).types, net.predict(X).types)
+
+
+@pytest.mark.skipif(not FASHION_MNIST_DIR.is_dir(), reason="Debian package dataset-fashion-mnist is not installed")
+def test_fashion_objects_take_the_instances_asked_for():
+    """``Config.instances``: training instances per class, distinct items; the test split keeps its 50 a class."""
+    from cortexdev.experiments.wwn import load_objects
+
+    objects, masks, names = load_objects("fashion-mnist", seed=3, instances=7)
+    assert len(objects) == len(names) == 10 and all(o.shape == (7, 21, 21) for o in objects)
+    assert all(len(np.unique(o.reshape(7, -1), axis=0)) == 7 for o in objects)
+    again, _, _ = load_objects("fashion-mnist", seed=3, instances=7)
+    assert all(np.array_equal(a, b) for a, b in zip(objects, again))
+    test, _, _ = load_objects("fashion-mnist", seed=3, split="test", instances=7)
+    assert all(t.shape == (50, 21, 21) for t in test)
+    for bad in (0, 6001, 2.5, True):
+        with pytest.raises(ValueError, match="instances must be an integer in \\[1, 6000\\]"):
+            load_objects("fashion-mnist", instances=bad)
+
+
+def test_the_cli_refuses_instances_outside_the_training_split():
+    from typer.testing import CliRunner
+
+    from cortexdev.cli import app
+
+    for value in ("0", "6001"):
+        result = CliRunner().invoke(app, ["wwn", "--objects", "fashion-mnist", "--instances", value, "--epochs", "1"])
+        assert result.exit_code != 0 and "instances" in result.output

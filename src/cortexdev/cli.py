@@ -211,6 +211,8 @@ _PULVINAR_RADIUS = typer.Option(
     None, min=0, help="The network's pulvinar_radius: the training window of positions around the object's "
                       "(1: Eq. 5.1's 3 x 3; default: the network's default).",
 )
+_INSTANCES = typer.Option(6000, min=1, max=6000, help="With --objects fashion-mnist: training instances per class "
+                                                        "(default: all 6 000 of its training split).")
 _IT_K = typer.Option(None, min=1, help="The network's it_k (1: top-1 IT at test time; default: the network's default).")
 _IT_RECRUIT_BELOW = typer.Option(
     None, min=0.0, max=1.0, help="The network's it_recruit_below (0: off; default: the network's default).",
@@ -260,6 +262,7 @@ def wwn(
     objects: str = typer.Option("paper", help="'paper', 'fashion-mnist', a folder of object images, or a folder of "
                                               "class sub-folders of instance images (a fifth held out for testing)."),
     masks: bool = typer.Option(False, help="Paste objects through their masks (background shows around them)."),
+    instances: int = _INSTANCES,
     variants: int = typer.Option(0, min=0, help="Also run each literal-reading variant for this many epochs (0: none)."),
     baseline: bool = typer.Option(False, help="Also train the two-head CNN peer on the same stimuli (needs the torch extra)."),
     nearest: bool = typer.Option(False, help="Also test the sliding-window 1-NN peer (every training instance at "
@@ -294,7 +297,7 @@ def wwn(
     network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
                               it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, nearest=nearest,
-                    network=network)
+                    network=network, instances=instances)
     _run_wwn(config, out, variant_epochs=variants, seeds=chosen, workers=workers, scheduler=scheduler)
 
 
@@ -328,6 +331,7 @@ def wwn_validate(
     pulvinar_radius: int = _PULVINAR_RADIUS,
     objects: str = typer.Option("paper", help="'paper', 'fashion-mnist' (its training instances) or a folder of "
                                               "object images (as for `cortexdev wwn`)."),
+    instances: int = _INSTANCES,
     seed: int = typer.Option(1, help="Random seed (stimuli and network)."),
     photographs: str = typer.Option(None, help="Comma-separated training photographs to leave out in turn (default: all seven)."),
     out: Path = typer.Option(None, help="Also write the scores to OUT/validation.json."),
@@ -341,7 +345,7 @@ def wwn_validate(
     _check_sweep(workers, scheduler)
     _check_out(out)
     _check_objects(objects)
-    config = Config(epochs=epochs, objects=objects, seed=seed,
+    config = Config(epochs=epochs, objects=objects, seed=seed, instances=instances,
                     network=_network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
                                             it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius))
     chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]

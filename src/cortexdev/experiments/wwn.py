@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from cortexdev import io
+from cortexdev._checks import is_int
 from cortexdev.data import fashion_objects, natural_image_names, natural_images, paper_objects, where_what_stimuli
 from cortexdev.experiments.summary import Progress, no_progress
 from cortexdev.experiments.sweep import run_tasks
@@ -56,6 +57,12 @@ LITERAL_VARIANTS = {
 }
 LITERAL_VARIANTS["all literal"] = {k: v for d in LITERAL_VARIANTS.values() for k, v in d.items()}
 
+FASHION_INSTANCES = 6000
+"""Fashion-MNIST training instances per class by default (``Config.instances``): the whole training split, so that
+30 epochs (120 000 presentations) show each of its 60 000 items about twice."""
+FASHION_MAX_INSTANCES = 6000
+"""Fashion-MNIST's training split holds 6 000 items a class."""
+
 DISSERTATION = {"epochs": 30, "recognition": 0.95, "position_error_px": 1.1, "n_types": 5, "positions": 400}
 
 
@@ -73,6 +80,8 @@ class Config:
     object_size (:func:`load_objects`)."""
     masks: bool = False
     """Paste objects through their masks (the background shows around them); False pastes the square."""
+    instances: int = FASHION_INSTANCES
+    """With ``objects="fashion-mnist"``: training instances per class, drawn (seeded) from its 6 000."""
     n_test_instances: int = 1
     """With classes of instances: test images drawn per (class, position)."""
     seed: int = 0
@@ -107,12 +116,12 @@ HELD_OUT_SHARE = 5
 is held out for testing, never trained on."""
 
 
-def load_objects(spec: str, size: int = 21, seed: int = 0, split: str = "train"):
+def load_objects(spec: str, size: int = 21, seed: int = 0, split: str = "train", instances: int = FASHION_INSTANCES):
     """(objects, masks, names) for ``Config.objects``: one entry per type, an image or a stack of instances.
 
     "paper": five objects from bundled photographs; "fashion-mnist": per
-    class a stack of 200 training instances, or with ``split="test"`` 50 of
-    the test split. A folder: either image files (one object per file) or
+    class a stack of ``instances`` training instances (200), or with
+    ``split="test"`` 50 of the test split. A folder: either image files (one object per file) or
     sub-folders (one class per sub-folder, named by it, with any number of
     instance images); every image grey, resized to ``size`` (masks: where the
     object differs from its border colour). In sub-folders a seeded fifth of
@@ -125,7 +134,10 @@ def load_objects(spec: str, size: int = 21, seed: int = 0, split: str = "train")
     if spec == "paper":
         return paper_objects(size, with_masks=True)
     if spec == "fashion-mnist":
-        return fashion_objects(200 if split == "train" else 50, size=size, split=split, rng=seed)
+        if not is_int(instances) or not 1 <= instances <= FASHION_MAX_INSTANCES:
+            raise ValueError(f"instances must be an integer in [1, {FASHION_MAX_INSTANCES}] (Fashion-MNIST's training "
+                             f"items per class), got {instances!r}")
+        return fashion_objects(int(instances) if split == "train" else 50, size=size, split=split, rng=seed)
     folder = Path(spec)
     if not folder.is_dir():
         raise ValueError(f"objects must be 'paper', 'fashion-mnist' or a folder of images, got {spec!r}")
@@ -188,7 +200,7 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
     progress = progress or no_progress
     progress(0, config.epochs, "Where-What Network epochs")
     rng = np.random.default_rng(config.seed)
-    objects, masks, names = load_objects(config.objects, seed=config.seed)
+    objects, masks, names = load_objects(config.objects, seed=config.seed, instances=config.instances)
     use_masks = masks if config.masks else None
     train_bg, test_bg = natural_images("train"), natural_images("test")
     test_objects, test_masks, _ = load_objects(config.objects, seed=config.seed, split="test")
@@ -231,7 +243,8 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
         from cortexdev.experiments import wwn_baseline
 
         cnn = wwn_baseline.run(wwn_baseline.Config(epochs=config.epochs, seed=config.seed, objects=config.objects,
-                                                   masks=config.masks, n_test_instances=config.n_test_instances))
+                                                   masks=config.masks, n_test_instances=config.n_test_instances,
+                                                   instances=config.instances))
         metrics["baseline_cnn"] = {k: v for k, v in cnn.items() if k != "model"}
     if config.nearest:
         from cortexdev.experiments.wwn_nearest import SlidingWindowNearest
@@ -330,7 +343,7 @@ def validation_fold(config: Config, photograph: str) -> dict:
     A pure function of its arguments (it loads objects and photographs
     itself), so that the fold scores the same in-process and on any worker.
     """
-    objects, masks, names = load_objects(config.objects, seed=config.seed)
+    objects, masks, names = load_objects(config.objects, seed=config.seed, instances=config.instances)
     (objects, masks), (test_objects, test_masks) = validation_instances(objects, masks)
     photos = dict(zip(natural_image_names("train"), natural_images("train")))
     rng = np.random.default_rng(config.seed)

@@ -82,6 +82,8 @@ class Config:
     "fashion-mnist" or a folder; classes of instances are tested on their held-out instances."""
     masks: bool = False
     """Paste objects through their masks, as the WWN experiment's ``masks``."""
+    instances: int = 6000
+    """As the WWN experiment's: with "fashion-mnist", training instances per class (its whole training split)."""
     n_test_instances: int = 1
     """As the WWN experiment's: with classes of instances, test images drawn per (class, position)."""
 
@@ -107,7 +109,7 @@ def stimuli(config: Config):
     from cortexdev.experiments.wwn import load_objects
 
     rng = np.random.default_rng(config.seed)
-    objects, masks, names = load_objects(config.objects, seed=config.seed)
+    objects, masks, names = load_objects(config.objects, seed=config.seed, instances=config.instances)
     test_objects, test_masks, _ = load_objects(config.objects, seed=config.seed, split="test")
     train_bg, test_bg = natural_images("train"), natural_images("test")
     n_positions = 40 - 21 + 1

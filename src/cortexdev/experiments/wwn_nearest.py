@@ -33,8 +33,8 @@ __all__ = ["SlidingWindowNearest"]
 _FLAT = 1e-8
 """A window whose variance under a mask is below this is flat there (float32 rounding of values near 1)."""
 
-_IMAGES_PER_BLOCK = 16
-"""Test images scored at a time (with 2 000 instances, 16 images x 400 windows of scores is 51 MB)."""
+_SCORES_PER_BLOCK = 16 * 400 * 2000
+"""Scores computed at a time (51 MB of float32): 16 test images of 400 windows against 2 000 instances, 1 against 60 000."""
 
 
 class SlidingWindowNearest:
@@ -120,8 +120,9 @@ class SlidingWindowNearest:
         n, n_pos = len(images), images.shape[1] - self.object_size + 1
         free = (np.zeros((n, 2), dtype=np.int64), np.zeros(n, dtype=np.int64))
         given_types, typed_positions = np.zeros(n, dtype=np.int64), np.zeros((n, 2), dtype=np.int64)
-        for first in range(0, n, _IMAGES_PER_BLOCK):
-            block = slice(first, first + _IMAGES_PER_BLOCK)
+        per_block = max(1, _SCORES_PER_BLOCK // (n_pos * n_pos * len(self.templates_)))
+        for first in range(0, n, per_block):
+            block = slice(first, first + per_block)
             S = self.scores(images[block])
             rows = np.arange(len(S))
             best = np.argmax(S.reshape(len(S), -1), axis=1)
