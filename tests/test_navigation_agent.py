@@ -311,3 +311,15 @@ def test_locate_and_attend_read_the_neighbours_kneighbors_finds(agent, tracks):
             attended[t, i] = motivation.predict(nearest)[0]
     np.testing.assert_array_equal(np.concatenate([agent.locate(views[t:t + 1]) for t in range(len(views))]), located)
     np.testing.assert_array_equal(np.concatenate([agent.attend(views[t:t + 1]) for t in range(len(views))]), attended)
+
+
+def test_the_unchecked_read_of_the_q_table_still_refuses_an_unknown_state(agent):
+    """``locate``'s fast read of the best actions is ``MotivationalSystem.predict``, and keeps its error."""
+    from cortexdev.navigation.agent import _best_actions
+
+    motivation = agent.motivation_[0]
+    n = len(motivation.q_values_)
+    ids = np.random.default_rng(0).integers(0, n, (7, 5))
+    np.testing.assert_array_equal(_best_actions(motivation, ids), motivation.predict(ids.ravel()).reshape(7, 5))
+    with pytest.raises(ValueError, match=f"state {n} was never observed"):
+        _best_actions(motivation, np.array([[0, n]]))

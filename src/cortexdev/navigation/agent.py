@@ -347,7 +347,7 @@ class NavigationAgent(BaseEstimator):
         actions = np.empty((len(views), _N_WINDOWS), dtype=np.int64)
         for i, (tree, motivation) in enumerate(zip(self.windows_, self.motivation_)):
             ids = _window_neighbors(tree, windows[:, i], 1)
-            actions[:, i] = motivation.predict(ids[:, 0])
+            actions[:, i] = _best_actions(motivation, ids[:, 0])
         return actions
 
     def locate(self, views) -> np.ndarray:
@@ -365,8 +365,8 @@ class NavigationAgent(BaseEstimator):
         located = np.empty((len(views), _N_WINDOWS))
         for i, (tree, motivation) in enumerate(zip(self.windows_, self.motivation_)):
             ids = _window_neighbors(tree, windows[:, i], min(self.attend_neighbors, tree.n_prototypes_))
-            # a set: the mean of integers does not see the order
-            located[:, i] = motivation.predict(ids.ravel()).reshape(ids.shape).mean(axis=1)
+            # a set: the mean of integers does not see the order (a float64 sum of integers, exact, over k: np.mean)
+            located[:, i] = _best_actions(motivation, ids).sum(axis=1, dtype=np.float64) / ids.shape[1]
         return located
 
     def predict(self, views, paths) -> np.ndarray:
@@ -514,6 +514,14 @@ def _window_inputs(views: np.ndarray) -> np.ndarray:
     """The six windows of each view flattened and scaled to [0, 1], (n, 6, 4800)."""
     windows = attention_windows(views)
     return windows.reshape(len(views), _N_WINDOWS, -1).astype(np.float64) / 255.0
+
+
+def _best_actions(motivation: MotivationalSystem, ids: np.ndarray) -> np.ndarray:
+    """``motivation.predict(ids)`` for state ids a window tree returned (int64, >= 0), without its input checks."""
+    q = getattr(motivation, "q_values_", None)
+    if q is None or ids.max() >= len(q):  # the checks' ValueError: no state, or one the system never observed
+        return motivation.predict(ids.ravel()).reshape(ids.shape)
+    return np.argmax(q[ids], axis=-1)
 
 
 def _window_neighbors(tree: LBIHDRClassifier, windows: np.ndarray, k: int) -> np.ndarray:
