@@ -446,8 +446,19 @@ def test_wwn_command_writes_metrics_and_figures(tmp_path):
     errors_px = errors["position_error_px_per_background"]
     assert min(errors_px.values()) <= epoch["free"]["position_error_px"] <= max(errors_px.values())
     assert "Recognition and position error per test background" in (tmp_path / "report.md").read_text()
-    for name in ("performance.png", "class_maps.png", "v2_bottom_up_depth1.png", "it_crs.png", "report.md"):
+    for name in ("performance.png", "class_maps.png", "v2_templates.png", "v2_crs_depth1.png", "it_crs.png", "report.md"):
         assert (tmp_path / name).stat().st_size > 500
+    assert not (tmp_path / "v2_bottom_up_depth1.png").exists()  # shared templates: one figure, not 400 copies a depth
+
+
+def test_an_unshared_v2_gets_its_weights_drawn_per_position(paper, tmp_path):
+    from cortexdev.wwn.figures import write_figures
+
+    X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=40, rng=0)
+    net = WhereWhatNetwork(random_state=0, **PER_NEURON).partial_fit(X, P, T)
+    metrics = {"epochs": [{"epoch": 1, **net.evaluate(X, P, T)}], "dissertation": {"position_error_px": 1.1, "recognition": 0.95}}
+    paths = write_figures(net, metrics, tmp_path)
+    assert {f"v2_bottom_up_depth{d}" for d in (1, 2, 3)} <= set(paths) and "v2_templates" not in paths
 
 
 def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):

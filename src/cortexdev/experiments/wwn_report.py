@@ -55,7 +55,8 @@ def report(m: dict, variants: dict | None = None) -> str:
         f"(3 per presentation); total {sum(e['train_seconds'] for e in m['epochs']):.1f} s training, "
         f"{sum(e['test_seconds'] for e in m['epochs']):.1f} s testing.",
         "",
-        "Figures: `v2_bottom_up_depth*.png` (Figs. 5.10-5.12), `v2_crs_depth*.png` (Figs. 5.13-5.15), "
+        "Figures: `v2_bottom_up_depth*.png` (Figs. 5.10-5.12; with shared templates `v2_templates.png`, one a depth), "
+        "`v2_crs_depth*.png` (Figs. 5.13-5.15), "
         "`pp_top_down.png`, `it_top_down.png` (Figs. 5.16-5.17), `class_maps.png` (Fig. 5.18), "
         "`entropy_maps.png` (Fig. 5.19), `pp_crs.png`, `it_crs.png` (Figs. 5.20-5.21), `performance.png` (Fig. 5.22).",
         "",

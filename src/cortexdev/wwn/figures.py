@@ -37,10 +37,18 @@ def write_figures(net, metrics: dict, out: Path) -> dict[str, Path]:
     paths: dict[str, Path] = {}
     W = net.v2_.bottom_up_.reshape(n_pos * n_pos, depth, s, s)
     crs = net.v2_crs_.reshape(n_pos * n_pos, depth, side, side)
-    for d in range(depth):
-        paths[f"v2_bottom_up_depth{d + 1}"] = save_weight_grid(
-            W[:, d], out / f"v2_bottom_up_depth{d + 1}.png", f"V2-L4 bottom-up weights, depth {d + 1} (Fig. 5.1{d})", n_pos
+    shared = bool(getattr(net, "v2_shared_", False))
+    if shared:  # every position holds its depth's template: one panel a depth
+        paths["v2_templates"] = save_weight_grid(
+            W[0], out / "v2_templates.png", f"V2-L4 bottom-up weights: the {depth} templates shared by every position "
+            "(Figs. 5.10-5.12, one per depth)", depth
         )
+    for d in range(depth):
+        if not shared:
+            paths[f"v2_bottom_up_depth{d + 1}"] = save_weight_grid(
+                W[:, d], out / f"v2_bottom_up_depth{d + 1}.png", f"V2-L4 bottom-up weights, depth {d + 1} (Fig. 5.1{d})",
+                n_pos,
+            )
         paths[f"v2_crs_depth{d + 1}"] = save_weight_grid(
             crs[:, d], out / f"v2_crs_depth{d + 1}.png", f"V2-L4 CRS, depth {d + 1} (Fig. 5.1{3 + d})", n_pos
         )
