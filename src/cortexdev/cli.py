@@ -211,8 +211,8 @@ _PULVINAR_RADIUS = typer.Option(
     None, min=0, help="The network's pulvinar_radius: the training window of positions around the object's "
                       "(1: Eq. 5.1's 3 x 3; default: the network's default).",
 )
-_INSTANCES = typer.Option(6000, min=1, max=6000, help="With --objects fashion-mnist: training instances per class "
-                                                        "(default: all 6 000 of its training split).")
+_INSTANCES = typer.Option(None, min=1, max=6000, help="With --objects fashion-mnist: training instances per class, "
+                                                        "at most the 6 000 of its training split (default: all).")
 _IT_K = typer.Option(None, min=1, help="The network's it_k (1: top-1 IT at test time; default: the network's default).")
 _IT_RECRUIT_BELOW = typer.Option(
     None, min=0.0, max=1.0, help="The network's it_recruit_below (0: off; default: the network's default).",
@@ -297,7 +297,7 @@ def wwn(
     network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
                               it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, nearest=nearest,
-                    network=network, instances=instances)
+                    network=network, **_given(instances=instances))
     _run_wwn(config, out, variant_epochs=variants, seeds=chosen, workers=workers, scheduler=scheduler)
 
 
@@ -313,7 +313,12 @@ def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_
         "type_gate": type_gate, "pp_feedback_gain": pp_feedback_gain, "it_input": it_input, "it_k": it_k,
         "it_recruit_below": it_recruit_below, "v2_shared": v2_shared, "pulvinar_radius": pulvinar_radius,
     }
-    return {name: value for name, value in given.items() if value is not None}
+    return _given(**given)
+
+
+def _given(**values) -> dict:
+    """The options given on the command line (None: left to the default of what they configure)."""
+    return {name: value for name, value in values.items() if value is not None}
 
 
 @app.command("wwn-validate")
@@ -345,7 +350,7 @@ def wwn_validate(
     _check_sweep(workers, scheduler)
     _check_out(out)
     _check_objects(objects)
-    config = Config(epochs=epochs, objects=objects, seed=seed, instances=instances,
+    config = Config(epochs=epochs, objects=objects, seed=seed, **_given(instances=instances),
                     network=_network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
                                             it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius))
     chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]

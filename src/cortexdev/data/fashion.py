@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+FASHION_MNIST_PER_CLASS = 6000
+"""Items a class in Fashion-MNIST's training split."""
 FASHION_MNIST_CLASSES = (
     "T-shirt/top",
     "Trouser",

@@ -20,6 +20,7 @@ import numpy as np
 from cortexdev import io
 from cortexdev._checks import is_int
 from cortexdev.data import fashion_objects, natural_image_names, natural_images, paper_objects, where_what_stimuli
+from cortexdev.data.fashion import FASHION_MNIST_PER_CLASS
 from cortexdev.experiments.summary import Progress, no_progress
 from cortexdev.experiments.sweep import run_tasks
 from cortexdev.experiments.wwn_report import report, write  # re-exported: callers of this module use them
@@ -57,11 +58,9 @@ LITERAL_VARIANTS = {
 }
 LITERAL_VARIANTS["all literal"] = {k: v for d in LITERAL_VARIANTS.values() for k, v in d.items()}
 
-FASHION_INSTANCES = 6000
+FASHION_INSTANCES = FASHION_MNIST_PER_CLASS
 """Fashion-MNIST training instances per class by default (``Config.instances``): the whole training split, so that
 30 epochs (120 000 presentations) show each of its 60 000 items about twice."""
-FASHION_MAX_INSTANCES = 6000
-"""Fashion-MNIST's training split holds 6 000 items a class."""
 
 DISSERTATION = {"epochs": 30, "recognition": 0.95, "position_error_px": 1.1, "n_types": 5, "positions": 400}
 
@@ -134,8 +133,8 @@ def load_objects(spec: str, size: int = 21, seed: int = 0, split: str = "train",
     if spec == "paper":
         return paper_objects(size, with_masks=True)
     if spec == "fashion-mnist":
-        if not is_int(instances) or not 1 <= instances <= FASHION_MAX_INSTANCES:
-            raise ValueError(f"instances must be an integer in [1, {FASHION_MAX_INSTANCES}] (Fashion-MNIST's training "
+        if not is_int(instances) or not 1 <= instances <= FASHION_MNIST_PER_CLASS:
+            raise ValueError(f"instances must be an integer in [1, {FASHION_MNIST_PER_CLASS}] (Fashion-MNIST's training "
                              f"items per class), got {instances!r}")
         return fashion_objects(int(instances) if split == "train" else 50, size=size, split=split, rng=seed)
     folder = Path(spec)

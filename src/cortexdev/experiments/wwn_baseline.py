@@ -44,6 +44,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from cortexdev.data import natural_image_names, natural_images, where_what_stimuli
+from cortexdev.data.fashion import FASHION_MNIST_PER_CLASS
 
 __all__ = ["Config", "run", "build_model", "predict", "evaluate", "stimuli", "require_torch"]
 
@@ -82,7 +83,7 @@ class Config:
     "fashion-mnist" or a folder; classes of instances are tested on their held-out instances."""
     masks: bool = False
     """Paste objects through their masks, as the WWN experiment's ``masks``."""
-    instances: int = 6000
+    instances: int = FASHION_MNIST_PER_CLASS
     """As the WWN experiment's: with "fashion-mnist", training instances per class (its whole training split)."""
     n_test_instances: int = 1
     """As the WWN experiment's: with classes of instances, test images drawn per (class, position)."""
