@@ -14,7 +14,7 @@ from cortexdev.wwn import WhereWhatNetwork
 from cortexdev.wwn.network import SURROUND_DEFAULT
 from cortexdev.wwn.figures import class_statistics
 
-PER_NEURON = dict(v2_shared=False, pulvinar_radius=1)
+PER_NEURON = dict(v2_shared=False, pulvinar_radius=1, it_search=1)
 """The dissertation's V2: a template per neuron, learned in Eq. 5.1's 3 x 3 pulvinar window."""
 
 
@@ -374,12 +374,22 @@ def test_respond_answers_as_predict_and_keeps_the_pre_responses(trained):
     n = len(X)
     assert shapes == {"v2": (n, net.v2_.n_neurons), "pp": (n, net.pp_.n_neurons), "it": (n, net.it_.n_neurons),
                       "pm": (n, net.n_positions**2), "tm": (n, net.n_types)}
-    # The motors' answers and V2's winner are the top-1 of the kept pre-responses among the neurons that may win.
+    # The motors' answers are the top-1 of the kept pre-responses among the neurons that may win.
     where = responded.positions[:, 0] * net.n_positions + responded.positions[:, 1]
-    for values, layer, answer in ((responded.pm, net.pm_, where), (responded.tm, net.tm_, responded.types),
-                                  (responded.v2, net.v2_, responded.v2_winners)):
+    for values, layer, answer in ((responded.pm, net.pm_, where), (responded.tm, net.tm_, responded.types)):
         masked = np.where(layer.ages_ > 1, np.round(values, 12), -np.inf)
         np.testing.assert_array_equal(np.argmax(masked, axis=1), answer)
+    # V2's winner: the top-1 at the place IT's search chose; without the search, the top-1 of all.
+    search = net.it_search
+    for k in (search, 1):
+        responded = net.set_params(it_search=k).respond(X)
+        masked = np.where(net.v2_.ages_ > 1, np.round(responded.v2, 12), -np.inf).reshape(n, -1, net.v2_depth)
+        place = responded.v2_winners // net.v2_depth
+        at_place = np.argmax(masked[np.arange(n), place], axis=1)
+        np.testing.assert_array_equal(place * net.v2_depth + at_place, responded.v2_winners)
+        if k == 1:
+            np.testing.assert_array_equal(np.argmax(masked.reshape(n, -1), axis=1), responded.v2_winners)
+    net.set_params(it_search=search)
 
 
 def test_bad_input_raises_and_leaves_the_network_unchanged(trained):
@@ -479,7 +489,7 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     assert set(literal) == {
         "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition",
         "recruit_below", "premotor_recruit_below", "surround_sigma", "type_gate", "pp_feedback_gain", "g_slope", "init",
-        "it_input", "v2_shared", "pulvinar_radius",
+        "it_input", "v2_shared", "pulvinar_radius", "it_search",
     }
     assert literal["init"] == "gaussian" and literal["g_slope"] > 0
     assert literal["v2_shared"] is False and literal["pulvinar_radius"] == 1  # the dissertation's V2 and Eq. 5.1

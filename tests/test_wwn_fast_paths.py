@@ -65,10 +65,12 @@ def test_the_pooled_code_in_float32_products_is_the_float64_code_to_1e_6():
     np.testing.assert_allclose(out32, out64, rtol=0, atol=1e-5 * out64.max())
 
 
-def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(trained, stimuli):
+@pytest.mark.parametrize("search", [1, 8])
+def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(trained, stimuli, search):
     """kernels.predict (first-iteration IT cosines for the block) against _test_sample alone (each window coded
-    on the spot), in the three attention modes."""
+    on the spot), in the three attention modes, V2's winner alone or IT's search among 8 places."""
     net = trained
+    net.set_params(it_search=search)
     X, P, T = (a[:120] for a in stimuli)
     images = net._check_images(X)
     areas = tuple(layer.area() for layer in net._areas())
@@ -79,12 +81,13 @@ def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(t
              "what": (np.full(120, -1), T.astype(np.int64))}
     for mode, (gp, gt) in given.items():
         prediction = net.predict(X, **({"positions": P} if mode == "where" else {"types": T} if mode == "what" else {}))
-        work = kernels.test_work(areas, net.object_size)
-        none = np.zeros(0)
+        work = kernels.test_work(areas, net.object_size, search, net.n_iterations)
+        none, nothing = np.full(search, -1), np.zeros((search, net.it_.n_neurons))
         W32 = net.it_.bottom_up_.astype(np.float32)
-        alone = np.array([kernels._test_sample(bottom[s], images[s], gp[s], gt[s], areas, candidates, wiring, work, -1, none,
-                                               W32) for s in range(120)])
+        alone = np.array([kernels._test_sample(bottom[s], images[s], gp[s], gt[s], areas, candidates, wiring, work, none,
+                                               nothing, W32) for s in range(120)])
         np.testing.assert_array_equal(prediction.v2_winners, alone[:, 0], err_msg=mode)
         np.testing.assert_array_equal(prediction.types, alone[:, 2], err_msg=mode)
         np.testing.assert_array_equal(prediction.positions[:, 0] * net.n_positions + prediction.positions[:, 1],
                                       alone[:, 1], err_msg=mode)
+    net.set_params(it_search=1)

@@ -211,6 +211,10 @@ _PULVINAR_RADIUS = typer.Option(
     None, min=0, help="The network's pulvinar_radius: the training window of positions around the object's "
                       "(1: Eq. 5.1's 3 x 3; default: the network's default).",
 )
+_IT_SEARCH = typer.Option(
+    None, min=1, help="The network's it_search: V2's candidate positions that IT's match chooses the attended window "
+                      "among at test time (1: V2's winner; default: the network's default).",
+)
 _INSTANCES = typer.Option(None, min=1, max=6000, help="With --objects fashion-mnist: training instances per class, "
                                                         "at most the 6 000 of its training split (default: all).")
 _IT_K = typer.Option(None, min=1, help="The network's it_k (1: top-1 IT at test time; default: the network's default).")
@@ -277,6 +281,7 @@ def wwn(
     it_recruit_below: float = _IT_RECRUIT_BELOW,
     v2_shared: bool = _V2_SHARED,
     pulvinar_radius: int = _PULVINAR_RADIUS,
+    it_search: int = _IT_SEARCH,
     seed: int = typer.Option(0, help="Random seed."),
     seeds: str = typer.Option(
         "", help="Comma-separated seeds (e.g. 0,1,2), in place of --seed: the job once per seed, as sweep tasks; "
@@ -295,14 +300,16 @@ def wwn(
     _check_out(out)
     _check_objects(objects)
     network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
-                              it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius)
+                              it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius,
+                              it_search)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, nearest=nearest,
                     network=network, **_given(instances=instances))
     _run_wwn(config, out, variant_epochs=variants, seeds=chosen, workers=workers, scheduler=scheduler)
 
 
 def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
-                    it_input=None, it_k=None, it_recruit_below=None, v2_shared=None, pulvinar_radius=None) -> dict:
+                    it_input=None, it_k=None, it_recruit_below=None, v2_shared=None, pulvinar_radius=None,
+                    it_search=None) -> dict:
     """The WhereWhatNetwork parameters given on the command line (None: the network's default)."""
     from cortexdev.wwn.network import IT_INPUTS
 
@@ -312,6 +319,7 @@ def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_
         "surround_sigma": surround_sigma, "recruit_below": recruit_below, "premotor_recruit_below": premotor_recruit_below,
         "type_gate": type_gate, "pp_feedback_gain": pp_feedback_gain, "it_input": it_input, "it_k": it_k,
         "it_recruit_below": it_recruit_below, "v2_shared": v2_shared, "pulvinar_radius": pulvinar_radius,
+        "it_search": it_search,
     }
     return _given(**given)
 
@@ -334,6 +342,7 @@ def wwn_validate(
     it_recruit_below: float = _IT_RECRUIT_BELOW,
     v2_shared: bool = _V2_SHARED,
     pulvinar_radius: int = _PULVINAR_RADIUS,
+    it_search: int = _IT_SEARCH,
     objects: str = typer.Option("paper", help="'paper', 'fashion-mnist' (its training instances) or a folder of "
                                               "object images (as for `cortexdev wwn`)."),
     instances: int = _INSTANCES,
@@ -352,7 +361,8 @@ def wwn_validate(
     _check_objects(objects)
     config = Config(epochs=epochs, objects=objects, seed=seed, **_given(instances=instances),
                     network=_network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
-                                            it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius))
+                                            it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius,
+                                            it_search))
     chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]
     if chosen is not None:
         from cortexdev.data import natural_image_names

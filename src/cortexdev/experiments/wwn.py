@@ -33,10 +33,10 @@ __all__ = [
     "report", "write", "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
-# The choices a literal reading of §5.3-5.7 leaves open, and the eight additions
+# The choices a literal reading of §5.3-5.7 leaves open, and the nine additions
 # (recruitment in V2 and in PP/IT, the centre-surround stage, the type gate,
 # PP's feedback gain, IT reading V1's pooled code, shared V2 templates, a
-# pulvinar of one position), each flipped
+# pulvinar of one position, IT's search among V2's places), each flipped
 # alone, and all flipped together (the literal network).
 LITERAL_VARIANTS = {
     "neighbourhood in PP/IT too": {"neighbourhood_layers": "all"},
@@ -53,6 +53,7 @@ LITERAL_VARIANTS = {
     "IT reads V2's response (Eq. 5.3)": {"it_input": "v2"},
     "a template per V2 neuron": {"v2_shared": False},
     "3 x 3 pulvinar window (Eq. 5.1)": {"pulvinar_radius": 1},
+    "V2's winner alone places the window (no IT search)": {"it_search": 1},
     "sigmoid g on the pre-responses (Eq. 4.10)": {"g_slope": 5.0},
     "Gaussian-template initialisation (§5.7.1)": {"init": "gaussian"},
 }

@@ -24,6 +24,8 @@ from cortexdev.layers import kernels
 from cortexdev.pathway.pooled import pooled_code
 
 WINDOW_WINNER, GLOBAL_WINNER = 0, 1
+SEARCH_SPACING = 1
+"""IT's search (:func:`search_candidates`): candidate positions lie more than this many positions apart per axis."""
 
 
 class Wiring(NamedTuple):
@@ -64,6 +66,8 @@ class Wiring(NamedTuple):
     """With ``it_pooled``, the V1 code's constants (fields (p*p, F), patch p, cell_of, cells per side, contrast floor)."""
     v2_shared: bool
     """V2's bottom-up weights are ``depth`` templates shared by every position (:func:`share_template`)."""
+    it_search: int
+    """With ``it_pooled``, at test time: V2's candidate positions an iteration that IT's match chooses among (1: V2's winner)."""
 
 
 class Scratch(NamedTuple):
@@ -602,48 +606,152 @@ class TestWork(NamedTuple):
     window: np.ndarray
     """(1, size, size) and (1, n_it inputs): the attended window and its V1 code, when IT reads V1."""
     code: np.ndarray
+    cached_at: np.ndarray
+    """(slots,) int64: the positions whose IT bottom-up cosines ``cached`` holds for the sample (-1: a free slot)."""
+    cached: np.ndarray
+    """(slots, n_it): IT's bottom-up cosines at the windows of ``cached_at`` (each window coded once a sample)."""
+    position_scores: np.ndarray
+    """(positions,): V2's best candidate pre-response at each position (:func:`search_candidates`)."""
+    chosen: np.ndarray
+    """(it_search,) int64: an iteration's candidate positions."""
 
 
 @njit(cache=True)
-def test_work(areas, size):
+def test_work(areas, size, search=1, iterations=1):
+    """The work arrays for ``search`` candidate positions an iteration (``it_search``) over ``iterations``."""
     v2, pp, it, pm, tm = areas
     n2, npp, nit = v2.bottom_up.shape[0], pp.bottom_up.shape[0], it.bottom_up.shape[0]
+    slots = search * (iterations + 1)
     return TestWork(np.empty(n2), np.empty(npp), np.empty(nit), np.empty(n2), np.empty(npp), np.empty(nit),
                     np.zeros(npp), np.zeros(nit), np.zeros(n2), np.zeros(npp), np.zeros(nit),
                     np.empty(pm.bottom_up.shape[0]), np.empty(tm.bottom_up.shape[0]), np.zeros(npp + nit),
-                    np.zeros(nit, dtype=np.bool_), np.zeros((1, size, size)), np.zeros((1, it.bottom_up.shape[1])))
+                    np.zeros(nit, dtype=np.bool_), np.zeros((1, size, size)), np.zeros((1, it.bottom_up.shape[1])),
+                    np.full(slots, -1, dtype=np.int64), np.zeros((slots, nit)), np.empty(n2 // v2.grid[2]),
+                    np.zeros(search, dtype=np.int64))
+
+
+@njit(cache=True)
+def search_candidates(v2_pre, candidates, depth, n_pos, k, scores, chosen):
+    """V2's ``k`` best positions for IT's search into ``chosen``; returns how many there are (fewer on a small grid).
+
+    A position scores V2's best candidate pre-response there (``scores``
+    receives them, then is spent); each pick is the best position more than
+    :data:`SEARCH_SPACING` positions (per axis) from every earlier pick, so
+    that the candidates are different places, not one object's neighbours.
+    """
+    n = n_pos * n_pos
+    for p in range(n):
+        best = -np.inf
+        for d in range(depth):
+            i = p * depth + d
+            if candidates[i] and v2_pre[i] > best:
+                best = v2_pre[i]
+        scores[p] = best
+    m = 0
+    while m < k:
+        p, top = -1, -np.inf
+        for q in range(n):
+            if scores[q] > top:
+                p, top = q, scores[q]
+        if p < 0:
+            break
+        chosen[m] = p
+        m += 1
+        r, c = p // n_pos, p % n_pos
+        for a in range(max(0, r - SEARCH_SPACING), min(n_pos, r + SEARCH_SPACING + 1)):
+            for b in range(max(0, c - SEARCH_SPACING), min(n_pos, c + SEARCH_SPACING + 1)):
+                scores[a * n_pos + b] = -np.inf
+    return m
+
+
+@njit(cache=True)
+def _cosines_at(p, image, it, wiring, work, W32, n_pos):
+    """The slot of ``work.cached`` that holds IT's bottom-up cosines at position ``p``'s window, coding it if none does."""
+    free = -1
+    for i in range(work.cached_at.shape[0]):
+        if work.cached_at[i] == p:
+            return i
+        if free < 0 and work.cached_at[i] < 0:
+            free = i
+    if free < 0:
+        free = work.cached_at.shape[0] - 1
+    attended_code(image, p // n_pos, p % n_pos, wiring.object_size, wiring.v1, work.window, work.code)
+    dense_cosine32(W32, it.bottom_norms, work.code[0], work.cached[free])
+    work.cached_at[free] = p
+    return free
+
+
+@njit(cache=True)
+def _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos):
+    """IT's search (``it_search`` > 1): (V2's winner, its window's slot in ``work.cached``) after IT chose the place.
+
+    Among V2's candidate positions (:func:`search_candidates` on the
+    iteration's mixed pre-responses in ``work.v2_pre``), attention goes to the
+    one whose window IT's winner matches best (IT's mixed pre-response, so a
+    given type searches for itself); ties go to V2's better candidate. V2's
+    winner becomes its best candidate neuron there and alone responds (``work.y2``).
+    """
+    m = search_candidates(work.v2_pre, candidates[0], depth, n_pos, wiring.it_search, work.position_scores, work.chosen)
+    best_slot, best_p, best = -1, -1, -np.inf
+    for i in range(m):
+        p = work.chosen[i]
+        slot = _cosines_at(p, image, it, wiring, work, W32, n_pos)
+        j = compete(it, work.cached[slot], work.it_top, wiring.separate, candidates[2], work.it_pre)
+        if j >= 0 and work.it_pre[j] > best:
+            best_slot, best_p, best = slot, p, work.it_pre[j]
+    if best_slot < 0:  # IT has no candidate neuron: V2's winner stays
+        return w2, _cosines_at(w2 // depth, image, it, wiring, work, W32, n_pos)
+    w2, top = -1, -np.inf
+    for d in range(depth):
+        i = best_p * depth + d
+        if candidates[0][i] and (w2 < 0 or work.v2_pre[i] > top):
+            w2, top = i, work.v2_pre[i]
+    work.y2[:] = 0.0
+    work.y2[w2] = work.v2_pre[w2]
+    return w2, best_slot
 
 
 @njit(cache=True)
 def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, fields32, W32, first, it_bottom):
-    """With IT reading V1: each sample's IT bottom-up cosines at the window its first V2 winner attends.
+    """With IT reading V1: each sample's IT bottom-up cosines at the windows of its first iteration.
 
     A first iteration's V2 has no top-down input (the PP and IT responses are
-    still silent in every attention mode), so its winner is known before the
-    sample's iterations: ``first[s]`` receives that position and
-    ``it_bottom[s]`` the cosines, for the whole block in one matrix product
-    instead of one matrix-vector product per sample (:func:`_test_sample`
-    reuses them while V2's winner stays there). The products are float32, as
-    V2's batched bottom-up ones are: ``fields32`` the V1 fields, ``W32`` IT's
-    bottom-up weights (the norms stay float64's).
+    still silent in every attention mode), so the windows it attends are
+    known before the sample's iterations: ``first[s]`` (K,) receives the
+    positions (V2's winner's, or with ``it_search`` > 1 the search's
+    candidates; -1 past the last) and ``it_bottom[s]`` (K, n_it) their
+    cosines, for the whole block in one matrix product instead of one
+    matrix-vector product per window (:func:`_test_sample` starts its cache
+    from them). The products are float32, as V2's batched bottom-up ones
+    are: ``fields32`` the V1 fields, ``W32`` IT's bottom-up weights (the
+    norms stay float64's).
     """
     v2, it = areas[0], areas[2]
     depth, n_pos = v2.grid[2], v2.grid[1]
-    n = bottom_up.shape[0]
-    codes = np.zeros((n, it.bottom_up.shape[1]))
+    n, k = first.shape
+    codes = np.zeros((n * k, it.bottom_up.shape[1]))
     v1 = (fields32, wiring.v1[1], wiring.v1[2], wiring.v1[3], wiring.v1[4])
     work.z2[:] = 0.0
     kernels.sparse_cosine(v2.top_down, v2.top_norms, work.z2, work.v2_top)
     for s in range(n):
         w2 = _respond_top1(v2, bottom_up[s], work.v2_top, wiring.separate, candidates[0], work.y2, work.v2_pre)
-        p = w2 // depth
-        first[s] = p
-        attended_code(images[s], p // n_pos, p % n_pos, wiring.object_size, v1, work.window, codes[s : s + 1])
+        if k > 1:
+            m = search_candidates(work.v2_pre, candidates[0], depth, n_pos, k, work.position_scores, work.chosen)
+            first[s, :m] = work.chosen[:m]
+        else:
+            first[s, 0] = w2 // depth
+        for i in range(k):
+            p = first[s, i]
+            if p >= 0:
+                attended_code(images[s], p // n_pos, p % n_pos, wiring.object_size, v1, work.window,
+                              codes[s * k + i : s * k + i + 1])
     dots = np.dot(codes.astype(np.float32), W32.T)
     for s in range(n):
-        x_norm = np.sqrt(np.dot(codes[s], codes[s]))
-        for j in range(it_bottom.shape[1]):
-            it_bottom[s, j] = kernels.cosine(float(dots[s, j]), it.bottom_norms[j], x_norm)
+        for i in range(k):
+            row = s * k + i
+            x_norm = np.sqrt(np.dot(codes[row], codes[row]))
+            for j in range(it_bottom.shape[2]):
+                it_bottom[s, i, j] = kernels.cosine(float(dots[row, j]), it.bottom_norms[j], x_norm)
 
 
 @njit(cache=True)
@@ -651,15 +759,15 @@ def _test_sample(bottom_up, image, given_position, given_type, areas, candidates
     """One sample's test-time iterations (no pulvinar, no learning); returns (V2 winner, PM winner, TM winner).
 
     ``image`` is the raw image (IT's V1 code reads it, when IT reads V1);
-    ``it_first`` holds IT's bottom-up cosines at the window of position ``first``
-    (:func:`first_it_bottom_up`; ``first`` < 0: none); a window coded on the spot is read through ``W32``,
-    the float32 copy of IT's weights (:func:`dense_cosine32`).
+    ``first`` (K,) and ``it_first`` (K, n_it) hold IT's bottom-up cosines at
+    the windows of the first iteration (:func:`first_it_bottom_up`; -1: none),
+    the sample's cache starts from them; a window coded on the spot is read
+    through ``W32``, the float32 copy of IT's weights (:func:`dense_cosine32`).
     ``work`` keeps every area's pre-response of the last iteration (PM's and TM's of the final responses).
     """
     v2, pp, it, pm, tm = areas
     npp = pp.bottom_up.shape[0]
     depth, n_pos = v2.grid[2], v2.grid[1]
-    coded = -1
     work.z2[:] = 0.0
     work.pp_top[:] = 0.0
     work.it_top[:] = 0.0
@@ -667,23 +775,26 @@ def _test_sample(bottom_up, image, given_position, given_type, areas, candidates
         kernels.one_hot_cosine(pp.top_down, pp.top_norms, given_position, work.pp_top)
     if given_type >= 0:
         kernels.one_hot_cosine(it.top_down, it.top_norms, given_type, work.it_top)
+    if wiring.it_pooled:
+        work.cached_at[:] = -1
+        for i in range(min(first.shape[0], work.cached_at.shape[0])):
+            if first[i] >= 0:
+                work.cached_at[i] = first[i]
+                work.cached[i] = it_first[i]
     w2 = 0
     for _ in range(wiring.n_iterations):
         kernels.sparse_cosine(v2.top_down, v2.top_norms, work.z2, work.v2_top)
         w2 = _respond_top1(v2, bottom_up, work.v2_top, wiring.separate, candidates[0], work.y2, work.v2_pre)
-        kernels.sparse_cosine(pp.bottom_up, pp.bottom_norms, work.y2, work.pp_bottom)
-        _respond_top1(pp, work.pp_bottom, work.pp_top, wiring.separate, candidates[1], work.yp, work.pp_pre)
         if wiring.it_pooled:
-            p = w2 // depth
-            if p != coded:
-                if p == first:
-                    work.it_bottom[:] = it_first
-                else:
-                    attended_code(image, p // n_pos, p % n_pos, wiring.object_size, wiring.v1, work.window, work.code)
-                    dense_cosine32(W32, it.bottom_norms, work.code[0], work.it_bottom)
-                coded = p
+            if wiring.it_search > 1:
+                w2, slot = _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos)
+            else:
+                slot = _cosines_at(w2 // depth, image, it, wiring, work, W32, n_pos)
+            work.it_bottom[:] = work.cached[slot]
         else:
             kernels.sparse_cosine(it.bottom_up, it.bottom_norms, work.y2, work.it_bottom)
+        kernels.sparse_cosine(pp.bottom_up, pp.bottom_norms, work.y2, work.pp_bottom)
+        _respond_top1(pp, work.pp_bottom, work.pp_top, wiring.separate, candidates[1], work.yp, work.pp_pre)
         _respond_top_k(it, work.it_bottom, work.it_top, wiring.separate, candidates[2], wiring.it_k, wiring.winner_only,
                        work.yi, work.it_pre, work.it_firing)
         work.z2[:npp] = wiring.pp_gain * work.yp
@@ -697,10 +808,11 @@ def _test_sample(bottom_up, image, given_position, given_type, areas, candidates
 def _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32):
     """(first, it_first) for :func:`_test_sample`: :func:`first_it_bottom_up` when IT reads V1, else none."""
     n = bottom_up.shape[0]
-    first = np.full(n, -1, dtype=np.int64)
+    k = wiring.it_search if wiring.it_pooled else 1
+    first = np.full((n, k), -1, dtype=np.int64)
     if not wiring.it_pooled:
-        return first, np.zeros((n, 0))
-    it_first = np.empty((n, areas[2].bottom_up.shape[0]))
+        return first, np.zeros((n, k, 0))
+    it_first = np.empty((n, k, areas[2].bottom_up.shape[0]))
     first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, fields32, W32, first, it_first)
     return first, it_first
 
@@ -716,7 +828,7 @@ def predict(bottom_up, images, given_positions, given_types, areas, candidates, 
     V1, ``fields32`` and ``W32`` are float32 copies of the V1 fields and of IT's
     bottom-up weights (:func:`first_it_bottom_up`); otherwise they are unused.
     """
-    work = test_work(areas, wiring.object_size)
+    work = test_work(areas, wiring.object_size, max(1, wiring.it_search), wiring.n_iterations)
     first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32)
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
@@ -733,7 +845,7 @@ def respond(bottom_up, images, given_positions, given_types, areas, candidates, 
     V2, PP and IT: the pre-responses of the last iteration (mixed, Eq. 4.10);
     PM and TM: those the motors' answers are read from.
     """
-    work = test_work(areas, wiring.object_size)
+    work = test_work(areas, wiring.object_size, max(1, wiring.it_search), wiring.n_iterations)
     first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32)
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(

@@ -41,6 +41,9 @@ V2_SHARED_DEFAULT = True
 """Default ``v2_shared``, chosen with ``pulvinar_radius=0`` by the validation on the paper task and on Fashion-MNIST (docs/benchmarks.md)."""
 IT_RECRUIT_DEFAULT = 0.9
 """Default ``it_recruit_below``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
+IT_SEARCH_DEFAULT = 8
+"""Default ``it_search``: V2's places that IT's match chooses the attended window among at test time, chosen on
+both tasks' validation (docs/design-notes.md)."""
 IT_INPUTS = ("v2", "pooled")
 _V1_PATCH, _V1_FILTERS = 5, 32
 """The V1 bank IT reads with ``it_input="pooled"``: :func:`cortexdev.pathway.pooled.small_filter_bank`'s default."""
@@ -229,6 +232,22 @@ class WhereWhatNetwork(BaseEstimator):
         below this value gives way to an unfired neuron while one is left, so
         that a class varying within itself gets several IT neurons. Default
         0.9, chosen among 0.8, 0.9 and 0.95 by the same validation.
+    it_search : int >= 1
+        With ``it_input="pooled"``, at test time, an addition (1: V2's winner
+        alone chooses the attended window, as in the dissertation): V2's
+        ``it_search`` best positions of each iteration, each more than one
+        position from the others, are coded by V1, and attention goes to the
+        one whose window IT matches best (IT's mixed pre-response, so that a
+        given type looks for itself); V2's best neuron there is its winner.
+        What V2's templates miss in a cluttered background, IT's finer code
+        can still tell (:func:`cortexdev.wwn.kernels.search_candidates`).
+        Training is unchanged (the pulvinar places V2's winner), so the
+        setting may be changed on a trained network. Files saved before it
+        load with 1. Default 8: in validation on held-out training instances
+        (30 epochs) Fashion-MNIST went from 83.59 % / 0.39 px at 1 to
+        85.17 % / 0.21 px, and the paper task (5 epochs) from 99.67 % /
+        0.057 px to 100 % / 0.006 px; 16 added 0.1 point at twice the cost
+        (docs/design-notes.md, "it_search").
     schedule : AmnesicSchedule or None
         Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
     random_state : int or None
@@ -283,6 +302,7 @@ class WhereWhatNetwork(BaseEstimator):
         it_input=IT_INPUT_DEFAULT,
         it_k=IT_K_DEFAULT,
         it_recruit_below=IT_RECRUIT_DEFAULT,
+        it_search=IT_SEARCH_DEFAULT,
         schedule=None,
         random_state=None,
     ):
@@ -319,12 +339,13 @@ class WhereWhatNetwork(BaseEstimator):
         self.it_input = it_input
         self.it_k = it_k
         self.it_recruit_below = it_recruit_below
+        self.it_search = it_search
         self.schedule = schedule
         self.random_state = random_state
 
     # ------------------------------------------------------------------ sizes
     _params_before_saved = {"type_gate": 0.0, "pp_feedback_gain": 1.0, "it_input": "v2", "it_k": 1, "it_recruit_below": 0.0,
-                            "v2_shared": False, "pulvinar_radius": 1}
+                            "v2_shared": False, "pulvinar_radius": 1, "it_search": 1}
     """The values of parameters added later, for files saved before them (see :func:`cortexdev.io.load`)."""
 
     @property
@@ -341,9 +362,12 @@ class WhereWhatNetwork(BaseEstimator):
                 raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
 
         for name, low in (("n_types", 1), ("object_size", 1), ("v2_depth", 1), ("n_iterations", 1), ("it_k", 1),
-                          ("pulvinar_radius", 0)):
+                          ("pulvinar_radius", 0), ("it_search", 1)):
             integer(name, low)
         integer("input_size", self.object_size)
+        if self.it_search > self.n_positions**2:
+            raise ValueError(f"it_search must be at most the {self.n_positions**2} positions of a "
+                             f"{self.input_size} x {self.input_size} image, got {self.it_search!r}")
         for name in (
             "alpha_v2", "gamma_v2", "alpha_pp", "alpha_it", "recruit_below", "premotor_recruit_below", "type_gate",
             "pp_feedback_gain", "it_recruit_below",
@@ -558,6 +582,7 @@ class WhereWhatNetwork(BaseEstimator):
             it_recruit_below=float(self.it_recruit_below) if self.it_input == "pooled" else 0.0,
             v1=_v1_constants(int(self.object_size)) if self.it_input == "pooled" else _NO_V1,
             v2_shared=bool(getattr(self, "v2_shared_", self.v2_shared)),  # saved before the option: not shared
+            it_search=int(self.it_search) if self.it_input == "pooled" else 1,
         )
 
     def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
