@@ -65,6 +65,27 @@ def test_the_pooled_code_in_float32_products_is_the_float64_code_to_1e_6():
     np.testing.assert_allclose(out32, out64, rtol=0, atol=1e-5 * out64.max())
 
 
+def test_a_window_s_code_from_the_image_s_v1_map_is_its_attended_code():
+    """code_from_map (the search's codes, from one V1 map of the image) against attended_code (the window alone)."""
+    v1 = PooledCoder(window_size=21).kernel_arguments()
+    fields, p = np.column_stack([v1[0], v1[0].mean(axis=1)]), v1[1]  # the fields and their mean
+    rng = np.random.default_rng(4)
+    image = rng.random((40, 40)) * 0.7 - 0.2
+    image[:12, :12] = 0.4  # flat patches, and a flat window
+    side = 40 - p + 1
+    patches, dots, energy = np.zeros((side**2, p * p)), np.zeros((side**2, fields.shape[1])), np.zeros(side**2)
+    kernels.v1_map(image, fields, p, patches, dots, energy)
+    window, expected, out = np.zeros((1, 21, 21)), np.zeros((1, 1152)), np.zeros((1, 1152))
+    for r, c in ((0, 0), (3, 17), (19, 19), (10, 2), (0, 1)):
+        kernels.attended_code(image, r, c, 21, v1, window, expected)
+        kernels.code_from_map(image, dots, energy, r, c, 21, v1, out)
+        np.testing.assert_allclose(out, expected, rtol=0, atol=1e-12)
+    flat = np.full((40, 40), 0.3)
+    kernels.v1_map(flat, fields, p, patches, dots, energy)
+    kernels.code_from_map(flat, dots, energy, 4, 4, 21, v1, out)
+    assert not out.any()
+
+
 @pytest.mark.parametrize("search", [1, 8])
 def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(trained, stimuli, search):
     """kernels.predict (first-iteration IT cosines for the block) against _test_sample alone (each window coded
@@ -81,7 +102,7 @@ def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(t
              "what": (np.full(120, -1), T.astype(np.int64))}
     for mode, (gp, gt) in given.items():
         prediction = net.predict(X, **({"positions": P} if mode == "where" else {"types": T} if mode == "what" else {}))
-        work = kernels.test_work(areas, net.object_size, search, net.n_iterations)
+        work = kernels.test_work(areas, wiring, wiring.v1[0].astype(np.float32))
         none, nothing = np.full(search, -1), np.zeros((search, net.it_.n_neurons))
         W32 = net.it_.bottom_up_.astype(np.float32)
         alone = np.array([kernels._test_sample(bottom[s], images[s], gp[s], gt[s], areas, candidates, wiring, work, none,

@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from cortexdev.layers import kernels
-from cortexdev.pathway.pooled import pooled_code
+from cortexdev.pathway.pooled import _FLAT, pooled_code
 
 WINDOW_WINNER, GLOBAL_WINNER = 0, 1
 SEARCH_SPACING = 1
@@ -308,6 +308,88 @@ def attended_code(image, r, c, size, v1, window, out):
             window[0, a, b] = image[r + a, c + b] * scale
     out[:] = 0.0
     pooled_code(window, fields, patch, cell_of, n_cells, contrast, out)
+    norm = np.sqrt(np.dot(out[0], out[0]))
+    if norm > 0.0:
+        out[0] /= norm
+
+
+@njit(cache=True)
+def v1_map(image, fields, p, patches, dots, energy):
+    """V1 at every patch of a whole image, for the codes of many of its windows (:func:`code_from_map`).
+
+    ``fields`` is (p * p, F + 1): the DC-free V1 fields and, last, their
+    mean, so that one matrix product (in their precision) gives each patch's
+    dot products ``d`` and their mean. ``dots`` (patches, F + 1) receives the
+    triangle responses ``max(0, d_f - mean_g d_g)`` in its first F columns,
+    ``energy`` each patch's contrast energy ``|p - mean p|^2``, both of the
+    image as it is: a window's code (:func:`code_from_map`) normalises them
+    as :func:`attended_code` does the window scaled to peak 1, and the scale
+    cancels. ``patches`` is the (patches, p * p) gather buffer.
+    """
+    cols = image.shape[1] - p + 1
+    d = p * p
+    for i in range(image.shape[0] - p + 1):
+        for j in range(cols):
+            q = i * cols + j
+            mean = 0.0
+            for a in range(p):
+                for b in range(p):
+                    v = image[i + a, j + b]
+                    patches[q, a * p + b] = v
+                    mean += v
+            mean /= d
+            e = 0.0
+            for a in range(p):
+                for b in range(p):
+                    v = image[i + a, j + b] - mean
+                    e += v * v
+            energy[q] = e
+    np.dot(patches, fields, dots)
+    n_filters = dots.shape[1] - 1
+    for q in range(dots.shape[0]):
+        m = dots[q, n_filters]
+        for f in range(n_filters):  # branch-free, so that it vectorises
+            dots[q, f] = max(dots[q, f] - m, 0.0)
+
+
+@njit(cache=True)
+def code_from_map(image, dots, energy, r, c, size, v1, out):
+    """:func:`attended_code` of the window at (r, c), from the image's :func:`v1_map` (``dots``, ``energy``; the
+    last column of ``dots`` is unused here).
+
+    The same code to the rounding of the products: a patch flat in the window
+    scaled to peak 1 (energy below ``_FLAT``) is silent, the contrast floor is
+    the window's own, and each patch's triangle responses are divided by the
+    square root of its energy plus the floor, then summed over the cells.
+    """
+    fields, p, cell_of, n_cells, contrast = v1
+    out[:] = 0.0
+    peak = 0.0
+    for a in range(size):
+        for b in range(size):
+            peak = max(peak, abs(image[r + a, c + b]))
+    if peak == 0.0:
+        return
+    flat = _FLAT * peak * peak
+    side, cols = size - p + 1, image.shape[1] - p + 1
+    total = 0.0
+    for i in range(side):
+        for j in range(side):
+            e = energy[(r + i) * cols + c + j]
+            if e > flat:
+                total += e
+    floor = contrast * total / (side * side)
+    n_filters = dots.shape[1] - 1
+    for i in range(side):
+        for j in range(side):
+            q = (r + i) * cols + c + j
+            e = energy[q]
+            if e <= flat:
+                continue
+            inv = 1.0 / np.sqrt(e + floor)
+            base = (cell_of[i] * n_cells + cell_of[j]) * n_filters
+            for f in range(n_filters):
+                out[0, base + f] += inv * dots[q, f]
     norm = np.sqrt(np.dot(out[0], out[0]))
     if norm > 0.0:
         out[0] /= norm
@@ -614,20 +696,36 @@ class TestWork(NamedTuple):
     """(positions,): V2's best candidate pre-response at each position (:func:`search_candidates`)."""
     chosen: np.ndarray
     """(it_search,) int64: an iteration's candidate positions."""
+    map_fields: np.ndarray
+    """With the search, the image's V1 map (:func:`v1_map`): the float32 V1 fields and their mean, the gathered"""
+    patches: np.ndarray
+    map_dots: np.ndarray
+    """patches, their triangle responses (float32) and their contrast energies."""
+    map_energy: np.ndarray
 
 
 @njit(cache=True)
-def test_work(areas, size, search=1, iterations=1):
-    """The work arrays for ``search`` candidate positions an iteration (``it_search``) over ``iterations``."""
+def test_work(areas, wiring, fields32):
+    """The work arrays of a test-time call: ``wiring.it_search`` candidate positions an iteration, V1's map of an
+    image when the search codes many of its windows, ``fields32`` the float32 V1 fields (unused unless IT reads V1)."""
     v2, pp, it, pm, tm = areas
     n2, npp, nit = v2.bottom_up.shape[0], pp.bottom_up.shape[0], it.bottom_up.shape[0]
-    slots = search * (iterations + 1)
+    size, search = wiring.object_size, max(1, wiring.it_search)
+    slots = search * (wiring.n_iterations + 1)
+    side = v2.grid[1] + size - wiring.v1[1] if search > 1 else 0  # patches per side of the whole image
+    n_filters = fields32.shape[1]
+    map_fields = np.empty((fields32.shape[0], n_filters + 1), dtype=np.float32)
+    map_fields[:, :n_filters] = fields32
+    for a in range(fields32.shape[0]):
+        map_fields[a, n_filters] = np.mean(wiring.v1[0][a]) if search > 1 else 0.0
     return TestWork(np.empty(n2), np.empty(npp), np.empty(nit), np.empty(n2), np.empty(npp), np.empty(nit),
                     np.zeros(npp), np.zeros(nit), np.zeros(n2), np.zeros(npp), np.zeros(nit),
                     np.empty(pm.bottom_up.shape[0]), np.empty(tm.bottom_up.shape[0]), np.zeros(npp + nit),
                     np.zeros(nit, dtype=np.bool_), np.zeros((1, size, size)), np.zeros((1, it.bottom_up.shape[1])),
                     np.full(slots, -1, dtype=np.int64), np.zeros((slots, nit)), np.empty(n2 // v2.grid[2]),
-                    np.zeros(search, dtype=np.int64))
+                    np.zeros(search, dtype=np.int64), map_fields,
+                    np.zeros((side * side, fields32.shape[0]), dtype=np.float32),
+                    np.zeros((side * side, n_filters + 1), dtype=np.float32), np.zeros(side * side))
 
 
 @njit(cache=True)
@@ -738,13 +836,15 @@ def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, field
         if k > 1:
             m = search_candidates(work.v2_pre, candidates[0], depth, n_pos, k, work.position_scores, work.chosen)
             first[s, :m] = work.chosen[:m]
+            v1_map(images[s], work.map_fields, wiring.v1[1], work.patches, work.map_dots, work.map_energy)
+            for i in range(m):
+                p = first[s, i]
+                code_from_map(images[s], work.map_dots, work.map_energy, p // n_pos, p % n_pos, wiring.object_size,
+                              wiring.v1, codes[s * k + i : s * k + i + 1])
         else:
-            first[s, 0] = w2 // depth
-        for i in range(k):
-            p = first[s, i]
-            if p >= 0:
-                attended_code(images[s], p // n_pos, p % n_pos, wiring.object_size, v1, work.window,
-                              codes[s * k + i : s * k + i + 1])
+            p = w2 // depth
+            first[s, 0] = p
+            attended_code(images[s], p // n_pos, p % n_pos, wiring.object_size, v1, work.window, codes[s * k : s * k + 1])
     dots = np.dot(codes.astype(np.float32), W32.T)
     for s in range(n):
         for i in range(k):
@@ -828,7 +928,7 @@ def predict(bottom_up, images, given_positions, given_types, areas, candidates, 
     V1, ``fields32`` and ``W32`` are float32 copies of the V1 fields and of IT's
     bottom-up weights (:func:`first_it_bottom_up`); otherwise they are unused.
     """
-    work = test_work(areas, wiring.object_size, max(1, wiring.it_search), wiring.n_iterations)
+    work = test_work(areas, wiring, fields32)
     first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32)
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
@@ -845,7 +945,7 @@ def respond(bottom_up, images, given_positions, given_types, areas, candidates, 
     V2, PP and IT: the pre-responses of the last iteration (mixed, Eq. 4.10);
     PM and TM: those the motors' answers are read from.
     """
-    work = test_work(areas, wiring.object_size, max(1, wiring.it_search), wiring.n_iterations)
+    work = test_work(areas, wiring, fields32)
     first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32)
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
