@@ -62,7 +62,7 @@ def test_attention_goes_where_it_matches_best(trained, test_stimuli):
     net = trained
     X = test_stimuli[0][:60]
     k = 6
-    net.set_params(n_iterations=1, it_search=k)
+    net.set_params(n_iterations=1, it_search=k, it_search_below=1.0)
     try:
         response = net.respond(X)
     finally:
@@ -125,6 +125,31 @@ def test_the_search_is_a_test_time_setting(trained, stimuli, tmp_path, save_with
         np.testing.assert_array_equal(getattr(net, name).bottom_up_, weights)
 
 
+def test_it_searches_only_the_windows_it_does_not_know(trained, test_stimuli):
+    """``it_search_below``: where IT's best cosine at V2's window reaches it, V2's winner stays; 0 never searches."""
+    net = trained
+    X = test_stimuli[0]
+    plain = net.set_params(it_search=1).respond(X)
+    never = net.set_params(it_search=8, it_search_below=0.0).predict(X)
+    for field in ("types", "positions", "v2_winners"):
+        np.testing.assert_array_equal(getattr(never, field), getattr(plain, field))
+    net.set_params(n_iterations=1)
+    try:
+        first = net.set_params(it_search=1).respond(X)
+        known = np.where(net.it_.ages_ > 1, first.it, -np.inf).max(axis=1) / (1.0 - net.it_.alpha)  # its bottom-up part
+        threshold = np.median(known)
+        searched = net.set_params(it_search=8, it_search_below=threshold).predict(X)
+        always = net.set_params(it_search_below=1.0).predict(X)
+    finally:
+        net.set_params(n_iterations=3, it_search=1, it_search_below=0.9)
+    kept = known >= threshold + 1e-6
+    np.testing.assert_array_equal(searched.v2_winners[kept], first.v2_winners[kept])
+    unknown = known < threshold - 1e-6
+    np.testing.assert_array_equal(searched.v2_winners[unknown], always.v2_winners[unknown])
+    assert np.any(always.v2_winners[kept] != first.v2_winners[kept]) or np.any(
+        always.v2_winners[unknown] != first.v2_winners[unknown])
+
+
 @pytest.mark.parametrize("value", [0, 2.5, True, 401])
 def test_bad_searches_are_refused_and_change_nothing(trained, stimuli, value):
     X, P, T = stimuli
@@ -139,3 +164,14 @@ def test_bad_searches_are_refused_and_change_nothing(trained, stimuli, value):
     finally:
         net.set_params(it_search=1)
     np.testing.assert_array_equal(net.it_.bottom_up_, weights)
+
+
+@pytest.mark.parametrize("value", [-0.1, 1.5, "0.9"])
+def test_bad_search_thresholds_are_refused(trained, stimuli, value):
+    net = trained
+    net.set_params(it_search_below=value)
+    try:
+        with pytest.raises((ValueError, TypeError), match="it_search_below"):
+            net.predict(stimuli[0][:3])
+    finally:
+        net.set_params(it_search_below=0.9)

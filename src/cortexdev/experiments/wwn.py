@@ -120,7 +120,7 @@ def load_objects(spec: str, size: int = 21, seed: int = 0, split: str = "train",
     """(objects, masks, names) for ``Config.objects``: one entry per type, an image or a stack of instances.
 
     "paper": five objects from bundled photographs; "fashion-mnist": per
-    class a stack of ``instances`` training instances (200), or with
+    class a stack of ``instances`` training instances (all 6 000), or with
     ``split="test"`` 50 of the test split. A folder: either image files (one object per file) or
     sub-folders (one class per sub-folder, named by it, with any number of
     instance images); every image grey, resized to ``size`` (masks: where the

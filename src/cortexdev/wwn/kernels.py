@@ -68,6 +68,8 @@ class Wiring(NamedTuple):
     """V2's bottom-up weights are ``depth`` templates shared by every position (:func:`share_template`)."""
     it_search: int
     """With ``it_pooled``, at test time: V2's candidate positions an iteration that IT's match chooses among (1: V2's winner)."""
+    it_search_below: float
+    """IT searches where its best bottom-up cosine at V2's winner's window is below this."""
 
 
 class Scratch(NamedTuple):
@@ -810,48 +812,86 @@ def _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos):
 
 
 @njit(cache=True)
+def best_match(cosines, candidates):
+    """IT's best bottom-up cosine among its candidate neurons (-inf with none): how well IT knows a window."""
+    best = -np.inf
+    for j in range(cosines.shape[0]):
+        if candidates[j] and cosines[j] > best:
+            best = cosines[j]
+    return best
+
+
+@njit(cache=True)
+def _block_cosines(codes, W32, w_norm, rows, slots, it_bottom):
+    """``it_bottom[rows[i], slots[i]]`` = IT's bottom-up cosines to ``codes[i]``, one float32 matrix product."""
+    dots = np.dot(codes.astype(np.float32), W32.T)
+    for i in range(codes.shape[0]):
+        x_norm = np.sqrt(np.dot(codes[i], codes[i]))
+        for j in range(it_bottom.shape[2]):
+            it_bottom[rows[i], slots[i], j] = kernels.cosine(float(dots[i, j]), w_norm[j], x_norm)
+
+
+@njit(cache=True)
 def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, fields32, W32, first, it_bottom):
     """With IT reading V1: each sample's IT bottom-up cosines at the windows of its first iteration.
 
     A first iteration's V2 has no top-down input (the PP and IT responses are
     still silent in every attention mode), so the windows it attends are
     known before the sample's iterations: ``first[s]`` (K,) receives the
-    positions (V2's winner's, or with ``it_search`` > 1 the search's
-    candidates; -1 past the last) and ``it_bottom[s]`` (K, n_it) their
-    cosines, for the whole block in one matrix product instead of one
-    matrix-vector product per window (:func:`_test_sample` starts its cache
-    from them). The products are float32, as V2's batched bottom-up ones
-    are: ``fields32`` the V1 fields, ``W32`` IT's bottom-up weights (the
-    norms stay float64's).
+    positions (V2's winner's first, then, with ``it_search`` > 1 where IT
+    does not know that window (:func:`best_match` below ``it_search_below``),
+    the search's other candidates; -1 past the last) and ``it_bottom[s]``
+    (K, n_it) their cosines, for the whole block in two matrix products
+    instead of one matrix-vector product per window (:func:`_test_sample`
+    starts its cache from them). The search's windows are coded from the
+    image's V1 map (:func:`v1_map`). The products are float32, as V2's
+    batched bottom-up ones are: ``fields32`` the V1 fields, ``W32`` IT's
+    bottom-up weights (the norms stay float64's).
     """
     v2, it = areas[0], areas[2]
     depth, n_pos = v2.grid[2], v2.grid[1]
     n, k = first.shape
-    codes = np.zeros((n * k, it.bottom_up.shape[1]))
+    size, n_in = wiring.object_size, it.bottom_up.shape[1]
+    codes = np.zeros((n, n_in))
     v1 = (fields32, wiring.v1[1], wiring.v1[2], wiring.v1[3], wiring.v1[4])
+    places = np.full((n, k), -1, dtype=np.int64)
     work.z2[:] = 0.0
     kernels.sparse_cosine(v2.top_down, v2.top_norms, work.z2, work.v2_top)
     for s in range(n):
         w2 = _respond_top1(v2, bottom_up[s], work.v2_top, wiring.separate, candidates[0], work.y2, work.v2_pre)
+        p = w2 // depth
+        first[s, 0] = p
+        attended_code(images[s], p // n_pos, p % n_pos, size, v1, work.window, codes[s : s + 1])
         if k > 1:
             m = search_candidates(work.v2_pre, candidates[0], depth, n_pos, k, work.position_scores, work.chosen)
-            first[s, :m] = work.chosen[:m]
-            v1_map(images[s], work.map_fields, wiring.v1[1], work.patches, work.map_dots, work.map_energy)
-            for i in range(m):
-                p = first[s, i]
-                code_from_map(images[s], work.map_dots, work.map_energy, p // n_pos, p % n_pos, wiring.object_size,
-                              wiring.v1, codes[s * k + i : s * k + i + 1])
-        else:
-            p = w2 // depth
-            first[s, 0] = p
-            attended_code(images[s], p // n_pos, p % n_pos, wiring.object_size, v1, work.window, codes[s * k : s * k + 1])
-    dots = np.dot(codes.astype(np.float32), W32.T)
+            places[s, :m] = work.chosen[:m]
+    _block_cosines(codes, W32, it.bottom_norms, np.arange(n), np.zeros(n, dtype=np.int64), it_bottom)
+    if k == 1:
+        return
+    searching = np.zeros(n, dtype=np.bool_)
+    count = 0
     for s in range(n):
+        if best_match(it_bottom[s, 0], candidates[2]) < wiring.it_search_below:
+            searching[s] = True
+            count += k - 1
+    codes = np.zeros((count, n_in))
+    rows, slots = np.zeros(count, dtype=np.int64), np.zeros(count, dtype=np.int64)
+    c = 0
+    for s in range(n):
+        if not searching[s]:
+            continue
+        v1_map(images[s], work.map_fields, wiring.v1[1], work.patches, work.map_dots, work.map_energy)
+        slot = 1
         for i in range(k):
-            row = s * k + i
-            x_norm = np.sqrt(np.dot(codes[row], codes[row]))
-            for j in range(it_bottom.shape[2]):
-                it_bottom[s, i, j] = kernels.cosine(float(dots[row, j]), it.bottom_norms[j], x_norm)
+            p = places[s, i]
+            if p < 0 or p == first[s, 0] or slot == k:
+                continue
+            code_from_map(images[s], work.map_dots, work.map_energy, p // n_pos, p % n_pos, size, wiring.v1,
+                          codes[c : c + 1])
+            first[s, slot], rows[c], slots[c] = p, s, slot
+            slot += 1
+            c += 1
+    _block_cosines(codes[:c], W32, it.bottom_norms, rows[:c], slots[:c], it_bottom)
 
 
 @njit(cache=True)
@@ -886,10 +926,9 @@ def _test_sample(bottom_up, image, given_position, given_type, areas, candidates
         kernels.sparse_cosine(v2.top_down, v2.top_norms, work.z2, work.v2_top)
         w2 = _respond_top1(v2, bottom_up, work.v2_top, wiring.separate, candidates[0], work.y2, work.v2_pre)
         if wiring.it_pooled:
-            if wiring.it_search > 1:
+            slot = _cosines_at(w2 // depth, image, it, wiring, work, W32, n_pos)
+            if wiring.it_search > 1 and best_match(work.cached[slot], candidates[2]) < wiring.it_search_below:
                 w2, slot = _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos)
-            else:
-                slot = _cosines_at(w2 // depth, image, it, wiring, work, W32, n_pos)
             work.it_bottom[:] = work.cached[slot]
         else:
             kernels.sparse_cosine(it.bottom_up, it.bottom_norms, work.y2, work.it_bottom)

@@ -44,6 +44,9 @@ IT_RECRUIT_DEFAULT = 0.9
 IT_SEARCH_DEFAULT = 8
 """Default ``it_search``: V2's places that IT's match chooses the attended window among at test time, chosen on
 both tasks' validation (docs/design-notes.md)."""
+IT_SEARCH_BELOW_DEFAULT = 0.9
+"""Default ``it_search_below``: IT searches where its best match to V2's window is below this (1: always); chosen
+with ``it_search`` on both tasks' validation (docs/design-notes.md)."""
 IT_INPUTS = ("v2", "pooled")
 _V1_PATCH, _V1_FILTERS = 5, 32
 """The V1 bank IT reads with ``it_input="pooled"``: :func:`cortexdev.pathway.pooled.small_filter_bank`'s default."""
@@ -248,6 +251,14 @@ class WhereWhatNetwork(BaseEstimator):
         85.17 % / 0.21 px, and the paper task (5 epochs) from 99.67 % /
         0.057 px to 100 % / 0.006 px; 16 added 0.1 point at twice the cost
         (docs/design-notes.md, "it_search").
+    it_search_below : float in [0, 1]
+        With ``it_search`` > 1: IT searches only where it does not know V2's
+        window, that is where its best bottom-up cosine to that window's code
+        is below this (1: always; a window that IT knows as well stays
+        attended, and costs one code instead of ``it_search``). Default 0.9:
+        in validation it recognised as searching always did (Fashion-MNIST
+        84.54 % against 84.55 %, the mean of 5 and 30 epochs; the paper task
+        100 % either way) at 2 to 3 times the speed.
     schedule : AmnesicSchedule or None
         Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
     random_state : int or None
@@ -303,6 +314,7 @@ class WhereWhatNetwork(BaseEstimator):
         it_k=IT_K_DEFAULT,
         it_recruit_below=IT_RECRUIT_DEFAULT,
         it_search=IT_SEARCH_DEFAULT,
+        it_search_below=IT_SEARCH_BELOW_DEFAULT,
         schedule=None,
         random_state=None,
     ):
@@ -340,12 +352,14 @@ class WhereWhatNetwork(BaseEstimator):
         self.it_k = it_k
         self.it_recruit_below = it_recruit_below
         self.it_search = it_search
+        self.it_search_below = it_search_below
         self.schedule = schedule
         self.random_state = random_state
 
     # ------------------------------------------------------------------ sizes
     _params_before_saved = {"type_gate": 0.0, "pp_feedback_gain": 1.0, "it_input": "v2", "it_k": 1, "it_recruit_below": 0.0,
-                            "v2_shared": False, "pulvinar_radius": 1, "it_search": 1}
+                            "v2_shared": False, "pulvinar_radius": 1, "it_search": 1,
+                            "it_search_below": 1.0}
     """The values of parameters added later, for files saved before them (see :func:`cortexdev.io.load`)."""
 
     @property
@@ -370,7 +384,7 @@ class WhereWhatNetwork(BaseEstimator):
                              f"{self.input_size} x {self.input_size} image, got {self.it_search!r}")
         for name in (
             "alpha_v2", "gamma_v2", "alpha_pp", "alpha_it", "recruit_below", "premotor_recruit_below", "type_gate",
-            "pp_feedback_gain", "it_recruit_below",
+            "pp_feedback_gain", "it_recruit_below", "it_search_below",
         ):
             check_unit_interval(name, getattr(self, name))
         if not isinstance(self.v2_shared, (bool, np.bool_)):
@@ -583,6 +597,7 @@ class WhereWhatNetwork(BaseEstimator):
             v1=_v1_constants(int(self.object_size)) if self.it_input == "pooled" else _NO_V1,
             v2_shared=bool(getattr(self, "v2_shared_", self.v2_shared)),  # saved before the option: not shared
             it_search=int(self.it_search) if self.it_input == "pooled" else 1,
+            it_search_below=float(self.it_search_below),
         )
 
     def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
