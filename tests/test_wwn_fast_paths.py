@@ -5,7 +5,7 @@ import pytest
 from scipy.ndimage import gaussian_filter
 
 from cortexdev.data import natural_images, paper_objects, where_what_stimuli
-from cortexdev.pathway.pooled import PooledCoder, pooled_code
+from cortexdev.pathway.pooled import PooledCoder, code_from_map, pooled_code, v1_map
 from cortexdev.wwn import WhereWhatNetwork, kernels
 from cortexdev.wwn.network import _blur_operator
 
@@ -74,15 +74,15 @@ def test_a_window_s_code_from_the_image_s_v1_map_is_its_attended_code():
     image[:12, :12] = 0.4  # flat patches, and a flat window
     side = 40 - p + 1
     patches, dots, energy = np.zeros((side**2, p * p)), np.zeros((side**2, fields.shape[1])), np.zeros(side**2)
-    kernels.v1_map(image, fields, p, patches, dots, energy)
+    v1_map(image, fields, p, patches, dots, energy)
     window, expected, out = np.zeros((1, 21, 21)), np.zeros((1, 1152)), np.zeros((1, 1152))
     for r, c in ((0, 0), (3, 17), (19, 19), (10, 2), (0, 1)):
         kernels.attended_code(image, r, c, 21, v1, window, expected)
-        kernels.code_from_map(image, dots, energy, r, c, 21, v1, out)
+        code_from_map(image, dots, energy, r, c, 21, v1, out)
         np.testing.assert_allclose(out, expected, rtol=0, atol=1e-12)
     flat = np.full((40, 40), 0.3)
-    kernels.v1_map(flat, fields, p, patches, dots, energy)
-    kernels.code_from_map(flat, dots, energy, 4, 4, 21, v1, out)
+    v1_map(flat, fields, p, patches, dots, energy)
+    code_from_map(flat, dots, energy, 4, 4, 21, v1, out)
     assert not out.any()
 
 

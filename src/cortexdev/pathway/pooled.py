@@ -47,7 +47,7 @@ from cortexdev._checks import check_square_images, is_int
 from cortexdev.io import register
 from cortexdev.pathway.filters import FilterBank, develop_filters
 
-__all__ = ["CONTRAST_FLOOR", "PooledCoder", "pooled_code", "small_filter_bank"]
+__all__ = ["CONTRAST_FLOOR", "PooledCoder", "code_from_map", "gather_patches", "pooled_code", "small_filter_bank", "v1_map"]
 
 CONTRAST_FLOOR = 0.01
 """A patch's squared contrast is floored at this fraction of the window's mean patch contrast: patches
@@ -187,6 +187,30 @@ class PooledCoder(TransformerMixin, BaseEstimator):
 
 
 @njit(cache=True)
+def gather_patches(image, p, patches, energy):
+    """Every ``p`` x ``p`` patch of a 2-D image, row by row: its pixels into ``patches`` (in that array's
+    precision) and its contrast energy ``|patch - mean|²`` into ``energy`` (float64, two passes)."""
+    cols = image.shape[1] - p + 1
+    d = p * p
+    for i in range(image.shape[0] - p + 1):
+        for j in range(cols):
+            q = i * cols + j
+            mean = 0.0
+            for a in range(p):
+                for b in range(p):
+                    v = image[i + a, j + b]
+                    patches[q, a * p + b] = v
+                    mean += v
+            mean /= d
+            e = 0.0
+            for a in range(p):
+                for b in range(p):
+                    v = image[i + a, j + b] - mean
+                    e += v * v
+            energy[q] = e
+
+
+@njit(cache=True)
 def pooled_code(X, fields, p, cell_of, n_cells, contrast, out):
     """The module docstring's code of each image X[t] (scaled to peak 1) into out[t] (zero on entry).
 
@@ -209,24 +233,12 @@ def pooled_code(X, fields, p, cell_of, n_cells, contrast, out):
     patches = np.empty((m, d), dtype=fields.dtype)
     dots = np.empty((m, n_filters), dtype=fields.dtype)
     for t in range(n):
+        gather_patches(X[t], p, patches, energy)
         total = 0.0
-        for i in range(side):
-            for j in range(side):
-                q = i * side + j
-                mean = 0.0
-                for a in range(p):
-                    for b in range(p):
-                        v = X[t, i + a, j + b]
-                        patches[q, a * p + b] = v
-                        mean += v
-                mean /= d
-                e = 0.0
-                for a in range(p):
-                    for b in range(p):
-                        v = X[t, i + a, j + b] - mean
-                        e += v * v
-                energy[q] = e if e > _FLAT else 0.0  # rounding leaves a flat patch a trace of contrast
-                total += energy[q]
+        for q in range(m):
+            if energy[q] <= _FLAT:
+                energy[q] = 0.0  # rounding leaves a flat patch a trace of contrast
+            total += energy[q]
         floor = contrast * total / m
         np.dot(patches, fields, dots)
         for i in range(side):
@@ -242,3 +254,71 @@ def pooled_code(X, fields, p, cell_of, n_cells, contrast, out):
                 cell = out[t, (cell_of[i] * n_cells + cell_of[j]) * n_filters :]
                 for f in range(n_filters):  # branch-free, so that it vectorises
                     cell[f] += max(dots[q, f] * inv - mean, 0.0)
+
+
+@njit(cache=True)
+def v1_map(image, fields, p, patches, dots, energy):
+    """V1 at every patch of a whole image, for the codes of many of its windows (:func:`code_from_map`).
+
+    ``fields`` is (p * p, F + 1): the DC-free V1 fields and, last, their
+    mean, so that one matrix product (in their precision) gives each patch's
+    dot products ``d`` and their mean. ``dots`` (patches, F + 1) receives the
+    triangle responses ``max(0, d_f - mean_g d_g)`` in its first F columns,
+    ``energy`` each patch's contrast energy ``|p - mean p|^2``, both of the
+    image as it is: a window's code (:func:`code_from_map`) normalises them
+    as :func:`cortexdev.wwn.kernels.attended_code` does the window scaled to
+    peak 1, and the scale cancels. ``patches`` is the (patches, p * p) gather
+    buffer (:func:`gather_patches`).
+    """
+    gather_patches(image, p, patches, energy)
+    np.dot(patches, fields, dots)
+    n_filters = dots.shape[1] - 1
+    for q in range(dots.shape[0]):
+        m = dots[q, n_filters]
+        for f in range(n_filters):  # branch-free, so that it vectorises
+            dots[q, f] = max(dots[q, f] - m, 0.0)
+
+
+@njit(cache=True)
+def code_from_map(image, dots, energy, r, c, size, v1, out):
+    """:func:`cortexdev.wwn.kernels.attended_code` of the window at (r, c), from the image's :func:`v1_map`.
+
+    ``dots`` and ``energy`` are the map's (the last column of ``dots`` is
+    unused here); ``v1`` the constants of :meth:`PooledCoder.kernel_arguments`.
+
+    The same code to the rounding of the products: a patch flat in the window
+    scaled to peak 1 (energy below ``_FLAT``) is silent, the contrast floor is
+    the window's own, and each patch's triangle responses are divided by the
+    square root of its energy plus the floor, then summed over the cells.
+    """
+    fields, p, cell_of, n_cells, contrast = v1
+    out[:] = 0.0
+    peak = 0.0
+    for a in range(size):
+        for b in range(size):
+            peak = max(peak, abs(image[r + a, c + b]))
+    if peak == 0.0:
+        return
+    flat = _FLAT * peak * peak
+    side, cols = size - p + 1, image.shape[1] - p + 1
+    total = 0.0
+    for i in range(side):
+        for j in range(side):
+            e = energy[(r + i) * cols + c + j]
+            if e > flat:
+                total += e
+    floor = contrast * total / (side * side)
+    n_filters = dots.shape[1] - 1
+    for i in range(side):
+        for j in range(side):
+            q = (r + i) * cols + c + j
+            e = energy[q]
+            if e <= flat:
+                continue
+            inv = 1.0 / np.sqrt(e + floor)
+            base = (cell_of[i] * n_cells + cell_of[j]) * n_filters
+            for f in range(n_filters):
+                out[0, base + f] += inv * dots[q, f]
+    norm = np.sqrt(np.dot(out[0], out[0]))
+    if norm > 0.0:
+        out[0] /= norm

@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from cortexdev.layers import kernels
-from cortexdev.pathway.pooled import _FLAT, pooled_code
+from cortexdev.pathway.pooled import code_from_map, pooled_code, v1_map
 
 WINDOW_WINNER, GLOBAL_WINNER = 0, 1
 SEARCH_SPACING = 1
@@ -310,88 +310,6 @@ def attended_code(image, r, c, size, v1, window, out):
             window[0, a, b] = image[r + a, c + b] * scale
     out[:] = 0.0
     pooled_code(window, fields, patch, cell_of, n_cells, contrast, out)
-    norm = np.sqrt(np.dot(out[0], out[0]))
-    if norm > 0.0:
-        out[0] /= norm
-
-
-@njit(cache=True)
-def v1_map(image, fields, p, patches, dots, energy):
-    """V1 at every patch of a whole image, for the codes of many of its windows (:func:`code_from_map`).
-
-    ``fields`` is (p * p, F + 1): the DC-free V1 fields and, last, their
-    mean, so that one matrix product (in their precision) gives each patch's
-    dot products ``d`` and their mean. ``dots`` (patches, F + 1) receives the
-    triangle responses ``max(0, d_f - mean_g d_g)`` in its first F columns,
-    ``energy`` each patch's contrast energy ``|p - mean p|^2``, both of the
-    image as it is: a window's code (:func:`code_from_map`) normalises them
-    as :func:`attended_code` does the window scaled to peak 1, and the scale
-    cancels. ``patches`` is the (patches, p * p) gather buffer.
-    """
-    cols = image.shape[1] - p + 1
-    d = p * p
-    for i in range(image.shape[0] - p + 1):
-        for j in range(cols):
-            q = i * cols + j
-            mean = 0.0
-            for a in range(p):
-                for b in range(p):
-                    v = image[i + a, j + b]
-                    patches[q, a * p + b] = v
-                    mean += v
-            mean /= d
-            e = 0.0
-            for a in range(p):
-                for b in range(p):
-                    v = image[i + a, j + b] - mean
-                    e += v * v
-            energy[q] = e
-    np.dot(patches, fields, dots)
-    n_filters = dots.shape[1] - 1
-    for q in range(dots.shape[0]):
-        m = dots[q, n_filters]
-        for f in range(n_filters):  # branch-free, so that it vectorises
-            dots[q, f] = max(dots[q, f] - m, 0.0)
-
-
-@njit(cache=True)
-def code_from_map(image, dots, energy, r, c, size, v1, out):
-    """:func:`attended_code` of the window at (r, c), from the image's :func:`v1_map` (``dots``, ``energy``; the
-    last column of ``dots`` is unused here).
-
-    The same code to the rounding of the products: a patch flat in the window
-    scaled to peak 1 (energy below ``_FLAT``) is silent, the contrast floor is
-    the window's own, and each patch's triangle responses are divided by the
-    square root of its energy plus the floor, then summed over the cells.
-    """
-    fields, p, cell_of, n_cells, contrast = v1
-    out[:] = 0.0
-    peak = 0.0
-    for a in range(size):
-        for b in range(size):
-            peak = max(peak, abs(image[r + a, c + b]))
-    if peak == 0.0:
-        return
-    flat = _FLAT * peak * peak
-    side, cols = size - p + 1, image.shape[1] - p + 1
-    total = 0.0
-    for i in range(side):
-        for j in range(side):
-            e = energy[(r + i) * cols + c + j]
-            if e > flat:
-                total += e
-    floor = contrast * total / (side * side)
-    n_filters = dots.shape[1] - 1
-    for i in range(side):
-        for j in range(side):
-            q = (r + i) * cols + c + j
-            e = energy[q]
-            if e <= flat:
-                continue
-            inv = 1.0 / np.sqrt(e + floor)
-            base = (cell_of[i] * n_cells + cell_of[j]) * n_filters
-            for f in range(n_filters):
-                out[0, base + f] += inv * dots[q, f]
     norm = np.sqrt(np.dot(out[0], out[0]))
     if norm > 0.0:
         out[0] /= norm
