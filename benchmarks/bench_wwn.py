@@ -11,7 +11,9 @@ training / held-out test backgrounds, 5 x 20 x 20 = 2 000 images per epoch):
    stimuli compiles the numba kernels first. Ratio to the "matmul limit":
    WWN µs per iteration / µs of one NumPy ``W @ x`` with W (1200, 441), the
    layer benchmark's limit (``benchmarks/bench_layer.py``), looped in Python.
-2. Batched test images/s: ``predict`` (free viewing) on the 2 000 test images.
+2. Batched test images/s: ``predict`` (free viewing) on the 2 000 test images,
+   with the defaults and, on the same network, without IT's search
+   (``it_search=1``: V2's winner alone places the window).
 3. The experiment: ``cortexdev.experiments.wwn.run`` for 30 epochs with a
    test after each (3 modes, 2 000 test images each), wall time and accuracy.
 4. The peer: the two-head CNN of ``cortexdev.experiments.wwn_baseline``
@@ -107,7 +109,8 @@ def micro(config: Config) -> dict:
     warm.partial_fit(*(a[:20] for a in epoch_a))
     warm.predict(test_images[:20])
 
-    times = {name: [] for name in ("wwn epoch 1", "wwn epoch 2", "wwn predict", "W @ x", "cnn epoch 1", "cnn epoch 2", "cnn predict")}
+    times = {name: [] for name in ("wwn epoch 1", "wwn epoch 2", "wwn predict", "wwn predict, no search", "W @ x",
+                                   "cnn epoch 1", "cnn epoch 2", "cnn predict")}
 
     def timed(name, round_, fn):
         start = time.perf_counter()
@@ -122,6 +125,9 @@ def micro(config: Config) -> dict:
         timed("wwn epoch 1", round_, lambda: net.partial_fit(*epoch_a))
         timed("wwn epoch 2", round_, lambda: net.partial_fit(*epoch_b))
         timed("wwn predict", round_, lambda: net.predict(test_images))
+        search = net.it_search
+        timed("wwn predict, no search", round_, lambda: net.set_params(it_search=1).predict(test_images))
+        net.set_params(it_search=search)
         timed("W @ x", round_, lambda: matvec_loop(W, X))
         n_params["wwn"] = wwn_parameters(net)
         if torch is not None:
@@ -190,8 +196,11 @@ def report(config: Config, mic: dict, full: dict) -> dict:
               f"{s[f'wwn epoch {e}'] / s[f'cnn epoch {e}']:.2f}"] for e in (1, 2)],
         )
     print()
-    rows = [["WWN predict (free viewing)", f"{s['wwn predict']:.3f}", f"{n_test / s['wwn predict']:.0f}", ""]]
+    rows = [["WWN predict (free viewing)", f"{s['wwn predict']:.3f}", f"{n_test / s['wwn predict']:.0f}", ""],
+            ["WWN predict, it_search=1", f"{s['wwn predict, no search']:.3f}",
+             f"{n_test / s['wwn predict, no search']:.0f}", ""]]
     summary["wwn_test_images_per_s"] = n_test / s["wwn predict"]
+    summary["wwn_test_images_per_s_no_search"] = n_test / s["wwn predict, no search"]
     if "cnn predict" in s:
         summary["cnn_test_images_per_s"] = n_test / s["cnn predict"]
         rows.append(["CNN predict", f"{s['cnn predict']:.3f}", f"{n_test / s['cnn predict']:.0f}",
