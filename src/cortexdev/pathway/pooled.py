@@ -236,8 +236,8 @@ def pooled_code(X, fields, p, cell_of, n_cells, contrast, out):
         gather_patches(X[t], p, patches, energy)
         total = 0.0
         for q in range(m):
-            if energy[q] <= _FLAT:
-                energy[q] = 0.0  # rounding leaves a flat patch a trace of contrast
+            if not energy[q] > _FLAT:  # rounding leaves a flat patch a trace of contrast (and an overflowed one NaN)
+                energy[q] = 0.0
             total += energy[q]
         floor = contrast * total / m
         np.dot(patches, fields, dots)
@@ -313,7 +313,7 @@ def code_from_map(image, dots, energy, r, c, size, v1, out):
         for j in range(side):
             q = (r + i) * cols + c + j
             e = energy[q]
-            if e <= flat:
+            if not e > flat:  # as pooled_code: flat (or not a number) is silent
                 continue
             inv = 1.0 / np.sqrt(e + floor)
             base = (cell_of[i] * n_cells + cell_of[j]) * n_filters
