@@ -237,11 +237,13 @@ class WhereWhatNetwork(BaseEstimator):
         0.9, chosen among 0.8, 0.9 and 0.95 by the same validation.
     it_search : int >= 1
         With ``it_input="pooled"``, at test time, an addition (1: V2's winner
-        alone chooses the attended window, as in the dissertation): V2's
-        ``it_search`` best positions of each iteration, each more than one
-        position from the others, are coded by V1, and attention goes to the
-        one whose window IT matches best (IT's mixed pre-response, so that a
-        given type looks for itself); V2's best neuron there is its winner.
+        alone chooses the attended window, as in the dissertation): in an
+        iteration where IT does not know the window of V2's winner
+        (``it_search_below``), V2's ``it_search`` best positions, each more
+        than one position from the others, are coded by V1, and attention
+        goes to the one whose window IT matches best (IT's mixed
+        pre-response, so that a given type looks for itself); V2's best
+        neuron there is its winner.
         What V2's templates miss in a cluttered background, IT's finer code
         can still tell (:func:`cortexdev.wwn.kernels.search_candidates`).
         Training is unchanged (the pulvinar places V2's winner), so the
@@ -250,7 +252,7 @@ class WhereWhatNetwork(BaseEstimator):
         (30 epochs) Fashion-MNIST went from 83.59 % / 0.39 px at 1 to
         85.17 % / 0.21 px, and the paper task (5 epochs) from 99.67 % /
         0.057 px to 100 % / 0.006 px; 16 added 0.1 point at twice the cost
-        (docs/design-notes.md, "it_search").
+        (docs/design-notes.md, "it_search and it_search_below").
     it_search_below : float in [0, 1]
         With ``it_search`` > 1: IT searches only where it does not know V2's
         window, that is where its best bottom-up cosine to that window's code
