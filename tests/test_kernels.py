@@ -235,8 +235,11 @@ def naive_predict(net, images, given_types=None):
     return out
 
 
-def test_prediction_equals_the_per_neuron_reference(tiny):
-    net, X, P, T = tiny
+def test_prediction_equals_the_per_neuron_reference():
+    """On a network trained on all 60 stimuli of the tiny task (not on the module fixture, whose training
+    depends on which tests ran before: barely trained, its neurons tie)."""
+    X, P, T = _stimuli(60, seed=0)
+    net = WhereWhatNetwork(**TINY, pulvinar_radius=1, random_state=0).partial_fit(X, P, T)
     for given in (None, T[:12]):
         pred = net.predict(X[:12], types=given)
         reference = naive_predict(net, X[:12], given)
