@@ -648,6 +648,17 @@ def test_work(areas, wiring, fields32):
                     np.zeros((side * side, n_filters + 1), dtype=np.float32), np.zeros(side * side))
 
 
+@njit(cache=True, inline="always")
+def _best_among(values, candidates, start, stop):
+    """(index, value) of the largest of ``values[start:stop]`` among the candidates, the first of equals; (-1, -inf)
+    with none: V2's best neuron at a position, IT's best match to a window."""
+    best, top = -1, -np.inf
+    for i in range(start, stop):
+        if candidates[i] and values[i] > top:
+            best, top = i, values[i]
+    return best, top
+
+
 @njit(cache=True)
 def search_candidates(v2_pre, candidates, depth, n_pos, k, scores, chosen):
     """V2's ``k`` best positions for IT's search into ``chosen``; returns how many there are (fewer on a small grid).
@@ -659,12 +670,7 @@ def search_candidates(v2_pre, candidates, depth, n_pos, k, scores, chosen):
     """
     n = n_pos * n_pos
     for p in range(n):
-        best = -np.inf
-        for d in range(depth):
-            i = p * depth + d
-            if candidates[i] and v2_pre[i] > best:
-                best = v2_pre[i]
-        scores[p] = best
+        scores[p] = _best_among(v2_pre, candidates, p * depth, (p + 1) * depth)[1]
     m = 0
     while m < k:
         p, top = -1, -np.inf
@@ -719,11 +725,7 @@ def _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos):
             best_slot, best_p, best = slot, p, work.it_pre[j]
     if best_slot < 0:  # IT has no candidate neuron: V2's winner stays
         return w2, _cosines_at(w2 // depth, image, it, wiring, work, W32, n_pos)
-    w2, top = -1, -np.inf
-    for d in range(depth):
-        i = best_p * depth + d
-        if candidates[0][i] and (w2 < 0 or work.v2_pre[i] > top):
-            w2, top = i, work.v2_pre[i]
+    w2 = _best_among(work.v2_pre, candidates[0], best_p * depth, (best_p + 1) * depth)[0]
     work.y2[:] = 0.0
     work.y2[w2] = work.v2_pre[w2]
     return w2, best_slot
@@ -732,11 +734,7 @@ def _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos):
 @njit(cache=True)
 def best_match(cosines, candidates):
     """IT's best bottom-up cosine among its candidate neurons (-inf with none): how well IT knows a window."""
-    best = -np.inf
-    for j in range(cosines.shape[0]):
-        if candidates[j] and cosines[j] > best:
-            best = cosines[j]
-    return best
+    return _best_among(cosines, candidates, 0, cosines.shape[0])[1]
 
 
 @njit(cache=True)
