@@ -78,7 +78,10 @@ def test_attention_goes_where_it_matches_best(trained, test_stimuli):
         windows = np.stack([X[t][p // n_pos : p // n_pos + net.object_size, p % n_pos : p % n_pos + net.object_size]
                             for p in places])
         codes = coder.transform(windows)
-        cos = (codes @ W.T) / (np.linalg.norm(codes, axis=1, keepdims=True) * np.linalg.norm(W, axis=1))
+        codes /= np.linalg.norm(codes, axis=1, keepdims=True)
+        codes = (codes - net.it_input_moments_[0]) / net.it_input_moments_[2]  # IT reads them standardised
+        with np.errstate(invalid="ignore"):  # a neuron that learned a zero code: cosine 0 with every code
+            cos = np.nan_to_num((codes @ W.T) / (np.linalg.norm(codes, axis=1, keepdims=True) * np.linalg.norm(W, axis=1)))
         match = np.where(it_ok, cos, -np.inf).max(axis=1)
         order = np.argsort(-match, kind="stable")
         if match[order[0]] - match[order[1]] < 1e-5:

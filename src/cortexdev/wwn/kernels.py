@@ -22,10 +22,14 @@ from numba import njit
 
 from cortexdev.layers import kernels
 from cortexdev.pathway.pooled import code_from_map, pooled_code, v1_map
+from cortexdev.plasticity import phi_scalar
 
 WINDOW_WINNER, GLOBAL_WINNER = 0, 1
 SEARCH_SPACING = 1
 """IT's search (:func:`search_candidates`): candidate positions lie more than this many positions apart per axis."""
+SCALE_FLOOR = 0.05
+"""IT's input standardisation (:func:`adapt_moments`): each input's scale is its amnesic standard deviation plus this
+fraction of the inputs' mean standard deviation, so that an input that hardly varies is not magnified."""
 
 
 class Wiring(NamedTuple):
@@ -70,6 +74,12 @@ class Wiring(NamedTuple):
     """With ``it_pooled``, at test time: V2's candidate positions an iteration that IT's match chooses among (1: V2's winner)."""
     it_search_below: float
     """IT searches where its best bottom-up cosine at V2's winner's window is below this."""
+    it_standardize: bool
+    """With ``it_pooled``: IT reads each V1 code standardised by the moments of the codes it has seen (:func:`standardize`)."""
+    it_moments: np.ndarray
+    """(3, F) the amnesic mean, variance and scale of each code input (:func:`adapt_moments`), learned in training."""
+    it_seen: np.ndarray
+    """(1,) int64: the codes the moments have averaged (their age)."""
 
 
 class Scratch(NamedTuple):
@@ -325,6 +335,50 @@ def dense_cosine32(W32, w_norm, x, out):
         out[i] = kernels.cosine(float(dots[i]), w_norm[i], x_norm)
 
 
+@njit(cache=True)
+def adapt_moments(code, moments, seen, schedule):
+    """IT's input adaptation, in training: the amnesic mean and variance of each input of a V1 ``code`` (1-D).
+
+    The amnesic average of Eq. 3.18 (chapter 3), with IT's plasticity
+    schedule over ``seen``, the codes averaged so far: ``mean += Phi (x -
+    mean)``, then ``var <- (1 - Phi) var + Phi (x - mean)**2``; each input's
+    scale is its standard deviation plus :data:`SCALE_FLOOR` times their mean.
+    A zero code (a window without contrast) is silent and changes nothing.
+    """
+    if np.dot(code, code) == 0.0:
+        return
+    seen[0] += 1
+    phi = phi_scalar(float(seen[0]), schedule[0], schedule[1], schedule[2], schedule[3])
+    mean, var, scale = moments[0], moments[1], moments[2]
+    total = 0.0
+    for i in range(code.shape[0]):
+        mean[i] += phi * (code[i] - mean[i])
+        d = code[i] - mean[i]
+        var[i] = (1.0 - phi) * var[i] + phi * d * d
+        scale[i] = np.sqrt(var[i])
+        total += scale[i]
+    floor = SCALE_FLOOR * total / code.shape[0]
+    for i in range(code.shape[0]):
+        scale[i] += floor
+
+
+@njit(cache=True)
+def standardize(code, moments):
+    """``code`` (1-D) in place: ``(code - mean) / scale`` (:func:`adapt_moments`), scaled to unit length.
+
+    A zero code stays zero (a window without contrast is silent), and so does an input of zero scale (no
+    variation seen yet).
+    """
+    if np.dot(code, code) == 0.0:
+        return
+    mean, scale = moments[0], moments[2]
+    for i in range(code.shape[0]):
+        code[i] = (code[i] - mean[i]) / scale[i] if scale[i] > 0.0 else 0.0
+    norm = np.sqrt(np.dot(code, code))
+    if norm > 0.0:
+        code /= norm
+
+
 # ------------------------------------------------------------- area steps
 @njit(cache=True, inline="always")
 def compete(area, bottom, top, separate, candidates, out):
@@ -542,6 +596,9 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
                 p = w2 // depth
                 if p != coded:
                     attended_code(stimuli[s], p // n_pos, p % n_pos, size, wiring.v1, window, code)
+                    if wiring.it_standardize:  # IT adapts to the codes it sees, then reads this one standardised
+                        adapt_moments(code[0], wiring.it_moments, wiring.it_seen, it.schedule)
+                        standardize(code[0], wiring.it_moments)
                     dense_cosine32(W32, it.bottom_norms, code[0], work[2].bottom)
                     coded = p
                 premotor_step(it, code[0], cls, wiring.separate, wiring.premotor_recruit_below, wiring.it_recruit_below,
@@ -700,6 +757,8 @@ def _cosines_at(p, image, it, wiring, work, W32, n_pos):
     if free < 0:
         free = work.cached_at.shape[0] - 1
     attended_code(image, p // n_pos, p % n_pos, wiring.object_size, wiring.v1, work.window, work.code)
+    if wiring.it_standardize:
+        standardize(work.code[0], wiring.it_moments)
     dense_cosine32(W32, it.bottom_norms, work.code[0], work.cached[free])
     work.cached_at[free] = p
     return free
@@ -738,8 +797,12 @@ def best_match(cosines, candidates):
 
 
 @njit(cache=True)
-def _block_cosines(codes, W32, w_norm, rows, slots, it_bottom):
-    """``it_bottom[rows[i], slots[i]]`` = IT's bottom-up cosines to ``codes[i]``, one float32 matrix product."""
+def _block_cosines(codes, W32, w_norm, rows, slots, wiring, it_bottom):
+    """``it_bottom[rows[i], slots[i]]`` = IT's bottom-up cosines to ``codes[i]`` (standardised in place first, with
+    ``wiring.it_standardize``), one float32 matrix product."""
+    if wiring.it_standardize:
+        for i in range(codes.shape[0]):
+            standardize(codes[i], wiring.it_moments)
     dots = np.dot(codes.astype(np.float32), W32.T)
     for i in range(codes.shape[0]):
         x_norm = np.sqrt(np.dot(codes[i], codes[i]))
@@ -781,7 +844,7 @@ def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, field
         if k > 1:
             m = search_candidates(work.v2_pre, candidates[0], depth, n_pos, k, work.position_scores, work.chosen)
             places[s, :m] = work.chosen[:m]
-    _block_cosines(codes, W32, it.bottom_norms, np.arange(n), np.zeros(n, dtype=np.int64), it_bottom)
+    _block_cosines(codes, W32, it.bottom_norms, np.arange(n), np.zeros(n, dtype=np.int64), wiring, it_bottom)
     if k == 1:
         return
     searching = np.zeros(n, dtype=np.bool_)
@@ -807,7 +870,7 @@ def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, field
             first[s, slot], rows[c], slots[c] = p, s, slot
             slot += 1
             c += 1
-    _block_cosines(codes[:c], W32, it.bottom_norms, rows[:c], slots[:c], it_bottom)
+    _block_cosines(codes[:c], W32, it.bottom_norms, rows[:c], slots[:c], wiring, it_bottom)
 
 
 @njit(cache=True)

@@ -39,14 +39,17 @@ PULVINAR_RADIUS_DEFAULT = 0
 """Default ``pulvinar_radius``: the object's position alone, chosen with ``v2_shared`` on both tasks' validation (docs/benchmarks.md)."""
 V2_SHARED_DEFAULT = True
 """Default ``v2_shared``, chosen with ``pulvinar_radius=0`` by the validation on the paper task and on Fashion-MNIST (docs/benchmarks.md)."""
-IT_RECRUIT_DEFAULT = 0.9
-"""Default ``it_recruit_below``, chosen by leaving out one training photograph and a fifth of the training instances (docs/benchmarks.md)."""
+IT_RECRUIT_DEFAULT = 0.8
+"""Default ``it_recruit_below``, chosen with ``it_standardize`` by leaving out one training photograph and a fifth of the
+training instances (docs/benchmarks.md); 0.9 was chosen for the codes read as they are."""
 IT_SEARCH_DEFAULT = 8
 """Default ``it_search``: V2's places that IT's match chooses the attended window among at test time, chosen on
 both tasks' validation (docs/design-notes.md)."""
-IT_SEARCH_BELOW_DEFAULT = 0.9
+IT_SEARCH_BELOW_DEFAULT = 0.7
 """Default ``it_search_below``: IT searches where its best match to V2's window is below this (1: always); chosen
-with ``it_search`` on both tasks' validation (docs/design-notes.md)."""
+with ``it_search`` and ``it_standardize`` on both tasks' validation (docs/design-notes.md); 0.9 for raw codes."""
+IT_STANDARDIZE_DEFAULT = True
+"""Default ``it_standardize``, chosen on both tasks' validation (docs/benchmarks.md, "Issue 17: IT adapts to its input")."""
 IT_INPUTS = ("v2", "pooled")
 _V1_PATCH, _V1_FILTERS = 5, 32
 """The V1 bank IT reads with ``it_input="pooled"``: :func:`cortexdev.pathway.pooled.small_filter_bank`'s default."""
@@ -234,7 +237,30 @@ class WhereWhatNetwork(BaseEstimator):
         (0 turns it off): an IT winner whose bottom-up cosine to the code is
         below this value gives way to an unfired neuron while one is left, so
         that a class varying within itself gets several IT neurons. Default
-        0.9, chosen among 0.8, 0.9 and 0.95 by the same validation.
+        0.8, chosen with ``it_standardize`` between 0.8 and 0.9 by the same
+        validation (86.35 % against 86.03 % at 30 epochs, 85.1 % either way
+        at 5); without ``it_standardize``, 0.9 was chosen among 0.8, 0.9 and
+        0.95.
+    it_standardize : bool
+        With ``it_input="pooled"``, an addition (False: IT reads each code as
+        V1 gives it): IT adapts to its input. In training, each attended
+        code updates the amnesic mean and variance of every one of its
+        inputs (the amnesic average of chapter 3, with IT's schedule), and
+        IT learns and matches the code standardised by them (minus the mean,
+        over the standard deviation plus 5 % of their mean, scaled to unit
+        length), at test time with the moments training left
+        (:func:`cortexdev.wwn.kernels.adapt_moments`). The inputs that every
+        garment drives alike stop dominating IT's cosines, and those that tell
+        garments apart count. Default True: in validation on held-out training
+        instances Fashion-MNIST went from 85.12 % to 86.35 % at 30 epochs and
+        from 83.96 % to 85.08 % at 5 (the paper task 100 % and 99.98 %),
+        with ``it_recruit_below`` and ``it_search_below`` chosen anew
+        (docs/benchmarks.md, "Issue 17: IT adapts to its input");
+        ``it_standardize=False, it_recruit_below=0.9, it_search_below=0.9``
+        is the network before.
+        A network keeps the setting it was first trained with
+        (``it_standardize_``, moments ``it_input_moments_``); files saved
+        before the option load without it.
     it_search : int >= 1
         With ``it_input="pooled"``, at test time, an addition (1: V2's winner
         alone chooses the attended window, as in the dissertation): in an
@@ -257,10 +283,12 @@ class WhereWhatNetwork(BaseEstimator):
         With ``it_search`` > 1: IT searches only where it does not know V2's
         window, that is where its best bottom-up cosine to that window's code
         is below this (1: always; a window that IT knows as well stays
-        attended, and costs one code instead of ``it_search``). Default 0.9:
-        in validation it recognised as searching always did (Fashion-MNIST
-        84.54 % against 84.55 %, the mean of 5 and 30 epochs; the paper task
-        100 % either way) at 2 to 3 times the speed.
+        attended, and costs one code instead of ``it_search``). Default 0.7,
+        with ``it_standardize`` (whose cosines are lower than the raw codes'):
+        in validation it recognised within 0.05 points of searching always
+        (Fashion-MNIST 86.30 % against 86.35 % at 30 epochs, 85.06 % against
+        85.08 % at 5; the paper task 99.98 % either way) in about 0.6 times
+        the time. For raw codes 0.9 was chosen the same way.
     schedule : AmnesicSchedule or None
         Plasticity schedule (None: t1=20, t2=200, c=2, r=2000).
     random_state : int or None
@@ -317,6 +345,7 @@ class WhereWhatNetwork(BaseEstimator):
         it_recruit_below=IT_RECRUIT_DEFAULT,
         it_search=IT_SEARCH_DEFAULT,
         it_search_below=IT_SEARCH_BELOW_DEFAULT,
+        it_standardize=IT_STANDARDIZE_DEFAULT,
         schedule=None,
         random_state=None,
     ):
@@ -355,13 +384,14 @@ class WhereWhatNetwork(BaseEstimator):
         self.it_recruit_below = it_recruit_below
         self.it_search = it_search
         self.it_search_below = it_search_below
+        self.it_standardize = it_standardize
         self.schedule = schedule
         self.random_state = random_state
 
     # ------------------------------------------------------------------ sizes
     _params_before_saved = {"type_gate": 0.0, "pp_feedback_gain": 1.0, "it_input": "v2", "it_k": 1, "it_recruit_below": 0.0,
                             "v2_shared": False, "pulvinar_radius": 1, "it_search": 1,
-                            "it_search_below": 1.0}
+                            "it_search_below": 1.0, "it_standardize": False}
     """The values of parameters added later, for files saved before them (see :func:`cortexdev.io.load`)."""
 
     @property
@@ -391,6 +421,9 @@ class WhereWhatNetwork(BaseEstimator):
             check_unit_interval(name, getattr(self, name))
         if not isinstance(self.v2_shared, (bool, np.bool_)):
             raise TypeError(f"v2_shared must be True or False, got {type(self.v2_shared).__name__} {self.v2_shared!r}")
+        if not isinstance(self.it_standardize, (bool, np.bool_)):
+            raise TypeError(f"it_standardize must be True or False, got {type(self.it_standardize).__name__} "
+                            f"{self.it_standardize!r}")
         if not isinstance(self.it_input, str) or self.it_input not in IT_INPUTS:
             raise ValueError(f"it_input must be one of {IT_INPUTS}, got {self.it_input!r}")
         if self.it_input == "pooled" and self.object_size < _V1_PATCH:
@@ -486,6 +519,9 @@ class WhereWhatNetwork(BaseEstimator):
             W = self.v2_.bottom_up_
             W[:] = W[np.arange(len(W)) % self.v2_depth]
         self.v2_last_fired_ = np.full(self.v2_.n_neurons, -1, dtype=np.int64)
+        self.it_standardize_ = bool(self.it_standardize) and self.it_input == "pooled"
+        self.it_input_moments_ = np.zeros((3, self.it_.n_inputs))  # mean, variance, scale (kernels.adapt_moments)
+        self.it_inputs_seen_ = np.zeros(1, dtype=np.int64)
 
     # -------------------------------------------------------------- checking
     def _check_images(self, images) -> np.ndarray:
@@ -600,7 +636,15 @@ class WhereWhatNetwork(BaseEstimator):
             v2_shared=bool(getattr(self, "v2_shared_", self.v2_shared)),  # saved before the option: not shared
             it_search=int(self.it_search) if self.it_input == "pooled" else 1,
             it_search_below=float(self.it_search_below),
+            **self._it_moments(),
         )
+
+    def _it_moments(self) -> dict:
+        """IT's input standardisation for the wiring: whether it is on, its moments and their age (zeros when off)."""
+        on = bool(getattr(self, "it_standardize_", False))  # saved before the option: off
+        if not on:
+            return dict(it_standardize=False, it_moments=np.zeros((3, 1)), it_seen=np.zeros(1, dtype=np.int64))
+        return dict(it_standardize=True, it_moments=self.it_input_moments_, it_seen=self.it_inputs_seen_)
 
     def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
         """Forget everything, then :meth:`partial_fit` ``epochs`` (a positive int) times over the stimuli.

@@ -29,7 +29,10 @@ def check_network_state(net) -> None:
     ``surround_sigma_`` in [0, input_size**2] (a wider blur is flat over
     the image), ``pp_feedback_gain_`` in [0, 1], ``pulvinar_radius_`` an
     int in [0, positions - 1] and ``v2_shared_`` a bool, True only when
-    every position's V2 weights of a depth are that depth's one template.
+    every position's V2 weights of a depth are that depth's one template;
+    ``it_standardize_`` a bool, True only with ``it_input="pooled"`` and then
+    with ``it_input_moments_`` finite float64 (3, IT's inputs), the variances
+    and scales >= 0, and ``it_inputs_seen_`` int64 (1,) >= 0.
     """
     sizes = (net.input_size, net.object_size, net.v2_depth)
     if all(is_int(size) and size >= 1 for size in sizes) and net.input_size >= net.object_size:
@@ -73,3 +76,13 @@ def check_network_state(net) -> None:
         if not np.array_equal(W, W[np.arange(len(W)) % net.v2_depth]):
             raise ValueError("v2_shared_ is True, but V2's weights differ between positions of a depth: each depth "
                              "must hold one template at every position")
+    standardize = state.get("it_standardize_", False)
+    if not isinstance(standardize, (bool, np.bool_)):
+        raise TypeError(f"it_standardize_ must be True or False, got {type(standardize).__name__} {standardize!r}")
+    if standardize:
+        if net.it_input != "pooled":
+            raise ValueError(f"it_standardize_ is True, but IT reads {net.it_input!r}: only a pooled V1 code is standardised")
+        moments = check_array("it_input_moments_", state.get("it_input_moments_"), np.float64, (3, net.it_.n_inputs))
+        if moments[1:].min(initial=0.0) < 0.0:
+            raise ValueError("it_input_moments_ must hold variances and scales >= 0 in its rows 1 and 2, got a negative one")
+        check_array("it_inputs_seen_", state.get("it_inputs_seen_"), np.int64, (1,), low=0, high=MAX_COUNT)
