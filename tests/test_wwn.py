@@ -664,3 +664,21 @@ def test_a_size_changed_by_set_params_after_training_is_refused_until_fit_builds
         WhereWhatNetwork(n_types=5, n_iterations=10**9).partial_fit(X[:2], P[:2], T[:2])
     refit = net.set_params(v2_depth=2).fit(X, P, T)
     assert refit.v2_.grid[2] == 2
+
+
+@pytest.mark.skipif(not FASHION_MNIST_DIR.is_dir(), reason="Debian package dataset-fashion-mnist is not installed")
+def test_the_fashion_test_images_draw_from_test_instances_items_a_class():
+    from cortexdev.data.fashion import fashion_mnist
+    from cortexdev.experiments.wwn import load_objects
+
+    objects, _, names = load_objects("fashion-mnist", seed=3, split="test", test_instances=7)
+    assert len(objects) == len(names) == 10 and all(stack.shape == (7, 21, 21) for stack in objects)
+    default, _, _ = load_objects("fashion-mnist", seed=3, split="test")
+    assert all(stack.shape == (50, 21, 21) for stack in default)
+    every, _, _ = load_objects("fashion-mnist", seed=3, split="test", test_instances=1000)
+    _, labels = fashion_mnist(split="test")
+    assert [len(stack) for stack in every] == np.bincount(labels).tolist()  # the whole test split
+    assert len({stack.tobytes() for stack in every[0]}) == 1000  # each item once
+    for bad in (0, 1001, 2.5, "50"):
+        with pytest.raises(ValueError, match="test_instances"):
+            load_objects("fashion-mnist", split="test", test_instances=bad)

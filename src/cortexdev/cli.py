@@ -276,6 +276,9 @@ def wwn(
                                               "class sub-folders of instance images (a fifth held out for testing)."),
     masks: bool = typer.Option(False, help="Paste objects through their masks (background shows around them)."),
     instances: int = _INSTANCES,
+    test_instances: int = typer.Option(
+        None, min=1, max=1000, help="With --objects fashion-mnist: test items per class that the test images draw "
+                                    "from, of the 1 000 of its test split (default: 50; 1 000 gives a sharper figure)."),
     variants: int = typer.Option(0, min=0, help="Also run each literal-reading variant for this many epochs (0: none)."),
     baseline: bool = typer.Option(False, help="Also train the two-head CNN peer on the same stimuli (needs the torch extra)."),
     nearest: bool = typer.Option(False, help="Also test the sliding-window 1-NN peer (every training instance at "
@@ -314,7 +317,7 @@ def wwn(
                               it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius,
                               it_search, it_search_below, it_standardize)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, nearest=nearest,
-                    network=network, **_given(instances=instances))
+                    network=network, **_given(instances=instances, test_instances=test_instances))
     _run_wwn(config, out, variant_epochs=variants, seeds=chosen, workers=workers, scheduler=scheduler)
 
 

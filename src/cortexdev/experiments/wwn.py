@@ -64,6 +64,11 @@ FASHION_INSTANCES = FASHION_MNIST_PER_CLASS
 """Fashion-MNIST training instances per class by default (``Config.instances``): the whole training split, so that
 30 epochs (120 000 presentations) show each of its 60 000 items about twice."""
 
+FASHION_TEST_INSTANCES = 50
+"""Fashion-MNIST test items per class by default (``Config.test_instances``), drawn (seeded) from its 1 000."""
+FASHION_TEST_PER_CLASS = 1000
+"""Fashion-MNIST's test items per class."""
+
 DISSERTATION = {"epochs": 30, "recognition": 0.95, "position_error_px": 1.1, "n_types": 5, "positions": 400}
 
 
@@ -85,6 +90,10 @@ class Config:
     """With ``objects="fashion-mnist"``: training instances per class, drawn (seeded) from its 6 000."""
     n_test_instances: int = 1
     """With classes of instances: test images drawn per (class, position)."""
+    test_instances: int = FASHION_TEST_INSTANCES
+    """With ``objects="fashion-mnist"``: test items per class that the test images draw from, drawn (seeded) from
+    its 1 000 (the default 50 keeps the figures comparable with earlier runs; 1 000, the whole test split, gives a
+    recognition figure about three times sharper)."""
     seed: int = 0
     """Seeds the network and the stimuli."""
     network: dict = field(default_factory=dict)
@@ -117,12 +126,13 @@ HELD_OUT_SHARE = 5
 is held out for testing, never trained on."""
 
 
-def load_objects(spec: str, size: int = 21, seed: int = 0, split: str = "train", instances: int = FASHION_INSTANCES):
+def load_objects(spec: str, size: int = 21, seed: int = 0, split: str = "train", instances: int = FASHION_INSTANCES,
+                 test_instances: int = FASHION_TEST_INSTANCES):
     """(objects, masks, names) for ``Config.objects``: one entry per type, an image or a stack of instances.
 
     "paper": five objects from bundled photographs; "fashion-mnist": per
     class a stack of ``instances`` training instances (all 6 000), or with
-    ``split="test"`` 50 of the test split. A folder: either image files (one object per file) or
+    ``split="test"`` ``test_instances`` of the test split (50 of its 1 000). A folder: either image files (one object per file) or
     sub-folders (one class per sub-folder, named by it, with any number of
     instance images); every image grey, resized to ``size`` (masks: where the
     object differs from its border colour). In sub-folders a seeded fifth of
@@ -138,7 +148,11 @@ def load_objects(spec: str, size: int = 21, seed: int = 0, split: str = "train",
         if not is_int(instances) or not 1 <= instances <= FASHION_MNIST_PER_CLASS:
             raise ValueError(f"instances must be an integer in [1, {FASHION_MNIST_PER_CLASS}] (Fashion-MNIST's training "
                              f"items per class), got {instances!r}")
-        return fashion_objects(int(instances) if split == "train" else 50, size=size, split=split, rng=seed)
+        if not is_int(test_instances) or not 1 <= test_instances <= FASHION_TEST_PER_CLASS:
+            raise ValueError(f"test_instances must be an integer in [1, {FASHION_TEST_PER_CLASS}] (Fashion-MNIST's test "
+                             f"items per class), got {test_instances!r}")
+        return fashion_objects(int(instances) if split == "train" else int(test_instances), size=size, split=split,
+                               rng=seed)
     folder = Path(spec)
     if not folder.is_dir():
         raise ValueError(f"objects must be 'paper', 'fashion-mnist' or a folder of images, got {spec!r}")
@@ -204,7 +218,8 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
     objects, masks, names = load_objects(config.objects, seed=config.seed, instances=config.instances)
     use_masks = masks if config.masks else None
     train_bg, test_bg = natural_images("train"), natural_images("test")
-    test_objects, test_masks, _ = load_objects(config.objects, seed=config.seed, split="test")
+    test_objects, test_masks, _ = load_objects(config.objects, seed=config.seed, split="test",
+                                               test_instances=config.test_instances)
     n_pos = 40 - 21 + 1
     *test, test_sources = where_what_stimuli(
         test_objects, test_bg, masks=test_masks if config.masks else None,
@@ -245,7 +260,7 @@ def run(config: Config = Config(), progress: Progress | None = None) -> Result:
 
         cnn = wwn_baseline.run(wwn_baseline.Config(epochs=config.epochs, seed=config.seed, objects=config.objects,
                                                    masks=config.masks, n_test_instances=config.n_test_instances,
-                                                   instances=config.instances))
+                                                   instances=config.instances, test_instances=config.test_instances))
         metrics["baseline_cnn"] = {k: v for k, v in cnn.items() if k != "model"}
     if config.nearest:
         from cortexdev.experiments.wwn_nearest import SlidingWindowNearest

@@ -87,6 +87,8 @@ class Config:
     """As the WWN experiment's: with "fashion-mnist", training instances per class (its whole training split)."""
     n_test_instances: int = 1
     """As the WWN experiment's: with classes of instances, test images drawn per (class, position)."""
+    test_instances: int = 50
+    """As the WWN experiment's: with "fashion-mnist", test items per class (of its 1 000)."""
 
 
 def require_torch():
@@ -111,7 +113,8 @@ def stimuli(config: Config):
 
     rng = np.random.default_rng(config.seed)
     objects, masks, names = load_objects(config.objects, seed=config.seed, instances=config.instances)
-    test_objects, test_masks, _ = load_objects(config.objects, seed=config.seed, split="test")
+    test_objects, test_masks, _ = load_objects(config.objects, seed=config.seed, split="test",
+                                               test_instances=config.test_instances)
     train_bg, test_bg = natural_images("train"), natural_images("test")
     n_positions = 40 - 21 + 1
     n_test = None if config.n_test_instances == 1 else config.n_test_instances * len(names) * n_positions**2

@@ -42,7 +42,9 @@ def report(m: dict, variants: dict | None = None) -> str:
         f"Objects: {', '.join(m['objects'])} ({m['config']['objects']}); "
         f"masks: {m['config']['masks']}; training backgrounds: {', '.join(m['backgrounds']['train'])}; "
         f"test backgrounds (never seen in training): {', '.join(m['backgrounds']['test'])}; "
-        f"{m['n_test']} test images per mode.",
+        f"{m['n_test']} test images per mode"
+        + (f", drawn from {m['config']['test_instances']} test items a class." if m["config"]["objects"] == "fashion-mnist"
+           and "test_instances" in m["config"] else "."),
         "",
         "| | dissertation (30 epochs) | this run, epoch %d | this run, epoch %d |" % (by3["epoch"], last["epoch"]),
         "|---|---|---|---|",
