@@ -489,7 +489,7 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
     assert set(literal) == {
         "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition",
         "recruit_below", "premotor_recruit_below", "surround_sigma", "type_gate", "pp_feedback_gain", "g_slope", "init",
-        "it_input", "v2_shared", "pulvinar_radius", "it_search", "it_standardize",
+        "it_input", "v2_shared", "pulvinar_radius", "it_search", "it_standardize", "it_search_v2_weight",
     }
     assert literal["init"] == "gaussian" and literal["g_slope"] > 0
     assert literal["v2_shared"] is False and literal["pulvinar_radius"] == 1  # the dissertation's V2 and Eq. 5.1

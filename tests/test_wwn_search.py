@@ -82,7 +82,8 @@ def test_attention_goes_where_it_matches_best(trained, test_stimuli):
         codes = (codes - net.it_input_moments_[0]) / net.it_input_moments_[2]  # IT reads them standardised
         with np.errstate(invalid="ignore"):  # a neuron that learned a zero code: cosine 0 with every code
             cos = np.nan_to_num((codes @ W.T) / (np.linalg.norm(codes, axis=1, keepdims=True) * np.linalg.norm(W, axis=1)))
-        match = np.where(it_ok, cos, -np.inf).max(axis=1)
+        # A place scores IT's best match plus it_search_v2_weight times V2's best pre-response there.
+        match = np.where(it_ok, cos, -np.inf).max(axis=1) * (1 - net.it_.alpha) + net.it_search_v2_weight * best[places]
         order = np.argsort(-match, kind="stable")
         if match[order[0]] - match[order[1]] < 1e-5:
             continue  # a float32 tie
@@ -178,3 +179,37 @@ def test_bad_search_thresholds_are_refused(trained, stimuli, value):
             net.predict(stimuli[0][:3])
     finally:
         net.set_params(it_search_below=0.9)
+
+
+def test_v2_s_share_in_the_search_pulls_attention_towards_v2_s_own_choice(trained, test_stimuli):
+    """``it_search_v2_weight``: the larger V2's share in a place's score, the more often V2's own winner stays."""
+    X = test_stimuli[0]
+    net = trained
+    first = net.set_params(it_search=1).predict(X).v2_winners
+    kept = []
+    for weight in (0.0, 0.25, 1.0):
+        net.set_params(it_search=8, it_search_below=1.0, it_search_v2_weight=weight)
+        kept.append(np.mean(net.predict(X).v2_winners == first))
+    net.set_params(it_search=1, it_search_below=0.9, it_search_v2_weight=0.25)
+    assert kept[0] <= kept[1] <= kept[2] and kept[0] < kept[2], kept
+
+
+def test_files_saved_before_v2_s_share_load_with_it_match_alone(trained, stimuli, save_without_params):
+    X = stimuli[0][:200]
+    net = trained.set_params(it_search=8, it_search_v2_weight=0.0)
+    alone = net.predict(X)
+    old = io.load(save_without_params(net.set_params(it_search_v2_weight=0.25), ["it_search_v2_weight"]))
+    net.set_params(it_search=1)
+    assert old.it_search_v2_weight == 0.0
+    np.testing.assert_array_equal(old.predict(X).v2_winners, alone.v2_winners)
+
+
+@pytest.mark.parametrize("value", [-0.1, 1.5, "0.25", None])
+def test_bad_v2_shares_are_refused(trained, stimuli, value):
+    net = trained
+    net.set_params(it_search_v2_weight=value)
+    try:
+        with pytest.raises((ValueError, TypeError), match="it_search_v2_weight"):
+            net.predict(stimuli[0][:3])
+    finally:
+        net.set_params(it_search_v2_weight=0.25)

@@ -219,6 +219,10 @@ _IT_SEARCH_BELOW = typer.Option(
     None, min=0.0, max=1.0, help="The network's it_search_below: IT searches where its best match to V2's window is "
                                  "below this (1: always; default: the network's default).",
 )
+_IT_SEARCH_V2_WEIGHT = typer.Option(
+    None, min=0.0, max=1.0, help="The network's it_search_v2_weight: V2's share beside IT's match in the score of a "
+                                 "place IT's search weighs (0: IT's match alone; default: the network's default).",
+)
 _IT_STANDARDIZE = typer.Option(
     None, "--it-standardize/--no-it-standardize",
     help="The network's it_standardize: IT reads each V1 code standardised by the moments of the codes it has seen "
@@ -295,6 +299,7 @@ def wwn(
     pulvinar_radius: int = _PULVINAR_RADIUS,
     it_search: int = _IT_SEARCH,
     it_search_below: float = _IT_SEARCH_BELOW,
+    it_search_v2_weight: float = _IT_SEARCH_V2_WEIGHT,
     it_standardize: bool = _IT_STANDARDIZE,
     seed: int = typer.Option(0, help="Random seed."),
     seeds: str = typer.Option(
@@ -315,7 +320,7 @@ def wwn(
     _check_objects(objects)
     network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
                               it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius,
-                              it_search, it_search_below, it_standardize)
+                              it_search, it_search_below, it_standardize, it_search_v2_weight)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, nearest=nearest,
                     network=network, **_given(instances=instances, test_instances=test_instances))
     _run_wwn(config, out, variant_epochs=variants, seeds=chosen, workers=workers, scheduler=scheduler)
@@ -323,7 +328,8 @@ def wwn(
 
 def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
                     it_input=None, it_k=None, it_recruit_below=None, v2_shared=None, pulvinar_radius=None,
-                    it_search=None, it_search_below=None, it_standardize=None) -> dict:
+                    it_search=None, it_search_below=None, it_standardize=None,
+                    it_search_v2_weight=None) -> dict:
     """The WhereWhatNetwork parameters given on the command line (None: the network's default)."""
     from cortexdev.wwn.network import IT_INPUTS
 
@@ -334,6 +340,7 @@ def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_
         "type_gate": type_gate, "pp_feedback_gain": pp_feedback_gain, "it_input": it_input, "it_k": it_k,
         "it_recruit_below": it_recruit_below, "v2_shared": v2_shared, "pulvinar_radius": pulvinar_radius,
         "it_search": it_search, "it_search_below": it_search_below, "it_standardize": it_standardize,
+        "it_search_v2_weight": it_search_v2_weight,
     }
     return _given(**given)
 
@@ -358,6 +365,7 @@ def wwn_validate(
     pulvinar_radius: int = _PULVINAR_RADIUS,
     it_search: int = _IT_SEARCH,
     it_search_below: float = _IT_SEARCH_BELOW,
+    it_search_v2_weight: float = _IT_SEARCH_V2_WEIGHT,
     it_standardize: bool = _IT_STANDARDIZE,
     objects: str = typer.Option("paper", help="'paper', 'fashion-mnist' (its training instances) or a folder of "
                                               "object images (as for `cortexdev wwn`)."),
@@ -378,7 +386,7 @@ def wwn_validate(
     config = Config(epochs=epochs, objects=objects, seed=seed, **_given(instances=instances),
                     network=_network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
                                             it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius,
-                                            it_search, it_search_below, it_standardize))
+                                            it_search, it_search_below, it_standardize, it_search_v2_weight))
     chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]
     if chosen is not None:
         from cortexdev.data import natural_image_names

@@ -54,6 +54,7 @@ LITERAL_VARIANTS = {
     "a template per V2 neuron": {"v2_shared": False},
     "3 x 3 pulvinar window (Eq. 5.1)": {"pulvinar_radius": 1},
     "V2's winner alone places the window (no IT search)": {"it_search": 1},
+    "IT's match alone scores the search's places": {"it_search_v2_weight": 0.0},
     "IT reads the V1 codes as they are (no input adaptation)": {"it_standardize": False},
     "sigmoid g on the pre-responses (Eq. 4.10)": {"g_slope": 5.0},
     "Gaussian-template initialisation (§5.7.1)": {"init": "gaussian"},

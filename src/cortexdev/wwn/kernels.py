@@ -74,6 +74,8 @@ class Wiring(NamedTuple):
     """With ``it_pooled``, at test time: V2's candidate positions an iteration that IT's match chooses among (1: V2's winner)."""
     it_search_below: float
     """IT searches where its best bottom-up cosine at V2's winner's window is below this."""
+    search_v2_weight: float
+    """IT's search scores a place by IT's best mixed pre-response to its window plus this times V2's best there."""
     it_standardize: bool
     """With ``it_pooled``: IT reads each V1 code standardised by the moments of the codes it has seen (:func:`standardize`)."""
     it_moments: np.ndarray
@@ -771,7 +773,8 @@ def _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos):
     Among V2's candidate positions (:func:`search_candidates` on the
     iteration's mixed pre-responses in ``work.v2_pre``), attention goes to the
     one whose window IT's winner matches best (IT's mixed pre-response, so a
-    given type searches for itself); ties go to V2's better candidate. V2's
+    given type searches for itself), plus ``wiring.search_v2_weight`` times V2's best
+    pre-response there; ties go to V2's better candidate. V2's
     winner becomes its best candidate neuron there and alone responds (``work.y2``).
     """
     m = search_candidates(work.v2_pre, candidates[0], depth, n_pos, wiring.it_search, work.position_scores, work.chosen)
@@ -780,8 +783,13 @@ def _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos):
         p = work.chosen[i]
         slot = _cosines_at(p, image, it, wiring, work, W32, n_pos)
         j = compete(it, work.cached[slot], work.it_top, wiring.separate, candidates[2], work.it_pre)
-        if j >= 0 and work.it_pre[j] > best:
-            best_slot, best_p, best = slot, p, work.it_pre[j]
+        if j < 0:
+            continue
+        score = work.it_pre[j]
+        if wiring.search_v2_weight > 0.0:
+            score += wiring.search_v2_weight * _best_among(work.v2_pre, candidates[0], p * depth, (p + 1) * depth)[1]
+        if score > best:
+            best_slot, best_p, best = slot, p, score
     if best_slot < 0:  # IT has no candidate neuron: V2's winner stays
         return w2, _cosines_at(w2 // depth, image, it, wiring, work, W32, n_pos)
     w2 = _best_among(work.v2_pre, candidates[0], best_p * depth, (best_p + 1) * depth)[0]

@@ -48,6 +48,9 @@ both tasks' validation (docs/design-notes.md)."""
 IT_SEARCH_BELOW_DEFAULT = 0.7
 """Default ``it_search_below``: IT searches where its best match to V2's window is below this (1: always); chosen
 with ``it_search`` and ``it_standardize`` on both tasks' validation (docs/design-notes.md); 0.9 for raw codes."""
+IT_SEARCH_V2_WEIGHT_DEFAULT = 0.25
+"""Default ``it_search_v2_weight``: V2's share in the score of a place IT's search weighs, chosen on both tasks'
+validation (docs/design-notes.md, "it_standardize")."""
 IT_STANDARDIZE_DEFAULT = True
 """Default ``it_standardize``, chosen on both tasks' validation (docs/benchmarks.md, "Issue 17: IT adapts to its input")."""
 IT_INPUTS = ("v2", "pooled")
@@ -241,6 +244,16 @@ class WhereWhatNetwork(BaseEstimator):
         validation (86.35 % against 86.03 % at 30 epochs, 85.1 % either way
         at 5); without ``it_standardize``, 0.9 was chosen among 0.8, 0.9 and
         0.95.
+    it_search_v2_weight : float in [0, 1]
+        With ``it_search`` > 1: a place's score in IT's search is IT's best
+        mixed pre-response to its window plus this times V2's best
+        pre-response there (0: IT's match alone), so that V2's evidence that
+        an object is there counts beside IT's that it is a known one. Default
+        0.25, a test-time setting chosen among 0, 0.125, 0.25, 0.375, 0.5, 1
+        and 2 in validation with ``it_standardize``: Fashion-MNIST 86.30 % /
+        0.279 px to 86.65 % / 0.170 px at 30 epochs, 85.06 % to 85.33 % at 5,
+        the paper task 99.98 % either way (docs/design-notes.md,
+        "it_standardize"). Files saved before it load with 0.
     it_standardize : bool
         With ``it_input="pooled"``, an addition (False: IT reads each code as
         V1 gives it): IT adapts to its input. In training, each attended
@@ -345,6 +358,7 @@ class WhereWhatNetwork(BaseEstimator):
         it_recruit_below=IT_RECRUIT_DEFAULT,
         it_search=IT_SEARCH_DEFAULT,
         it_search_below=IT_SEARCH_BELOW_DEFAULT,
+        it_search_v2_weight=IT_SEARCH_V2_WEIGHT_DEFAULT,
         it_standardize=IT_STANDARDIZE_DEFAULT,
         schedule=None,
         random_state=None,
@@ -384,6 +398,7 @@ class WhereWhatNetwork(BaseEstimator):
         self.it_recruit_below = it_recruit_below
         self.it_search = it_search
         self.it_search_below = it_search_below
+        self.it_search_v2_weight = it_search_v2_weight
         self.it_standardize = it_standardize
         self.schedule = schedule
         self.random_state = random_state
@@ -391,7 +406,8 @@ class WhereWhatNetwork(BaseEstimator):
     # ------------------------------------------------------------------ sizes
     _params_before_saved = {"type_gate": 0.0, "pp_feedback_gain": 1.0, "it_input": "v2", "it_k": 1, "it_recruit_below": 0.0,
                             "v2_shared": False, "pulvinar_radius": 1, "it_search": 1,
-                            "it_search_below": 1.0, "it_standardize": False}
+                            "it_search_below": 1.0, "it_standardize": False,
+                            "it_search_v2_weight": 0.0}
     """The values of parameters added later, for files saved before them (see :func:`cortexdev.io.load`)."""
 
     @property
@@ -416,7 +432,7 @@ class WhereWhatNetwork(BaseEstimator):
                              f"{self.input_size} x {self.input_size} image, got {self.it_search!r}")
         for name in (
             "alpha_v2", "gamma_v2", "alpha_pp", "alpha_it", "recruit_below", "premotor_recruit_below", "type_gate",
-            "pp_feedback_gain", "it_recruit_below", "it_search_below",
+            "pp_feedback_gain", "it_recruit_below", "it_search_below", "it_search_v2_weight",
         ):
             check_unit_interval(name, getattr(self, name))
         if not isinstance(self.v2_shared, (bool, np.bool_)):
@@ -636,6 +652,7 @@ class WhereWhatNetwork(BaseEstimator):
             v2_shared=bool(getattr(self, "v2_shared_", self.v2_shared)),  # saved before the option: not shared
             it_search=int(self.it_search) if self.it_input == "pooled" else 1,
             it_search_below=float(self.it_search_below),
+            search_v2_weight=float(self.it_search_v2_weight),
             **self._it_moments(),
         )
 
