@@ -269,8 +269,8 @@ class WhereWhatNetwork(BaseEstimator):
         from 83.96 % to 85.08 % at 5 (the paper task 100 % and 99.98 %),
         with ``it_recruit_below`` and ``it_search_below`` chosen anew
         (docs/benchmarks.md, "Issue 17: IT adapts to its input");
-        ``it_standardize=False, it_recruit_below=0.9, it_search_below=0.9``
-        is the network before.
+        ``it_standardize=False, it_recruit_below=0.9, it_search_below=0.9,
+        it_search_v2_weight=0`` is the network before.
         A network keeps the setting it was first trained with
         (``it_standardize_``, moments ``it_input_moments_``); files saved
         before the option load without it.
