@@ -260,8 +260,8 @@ class WhereWhatNetwork(BaseEstimator):
         code updates the amnesic mean and variance of every one of its
         inputs (the amnesic average of chapter 3, with IT's schedule), and
         IT learns and matches the code standardised by them (minus the mean,
-        over the standard deviation plus 5 % of their mean, scaled to unit
-        length), at test time with the moments training left
+        over the standard deviation plus the inputs' mean standard deviation,
+        scaled to unit length), at test time with the moments training left
         (:func:`cortexdev.wwn.kernels.adapt_moments`). The inputs that every
         garment drives alike stop dominating IT's cosines, and those that tell
         garments apart count. Default True: in validation on held-out training
@@ -660,8 +660,10 @@ class WhereWhatNetwork(BaseEstimator):
         """IT's input standardisation for the wiring: whether it is on, its moments and their age (zeros when off)."""
         on = bool(getattr(self, "it_standardize_", False))  # saved before the option: off
         if not on:
-            return dict(it_standardize=False, it_moments=np.zeros((3, 1)), it_seen=np.zeros(1, dtype=np.int64))
-        return dict(it_standardize=True, it_moments=self.it_input_moments_, it_seen=self.it_inputs_seen_)
+            return dict(it_standardize=False, it_moments=np.zeros((3, 1)), it_seen=np.zeros(1, dtype=np.int64),
+                        it_scale_floor=kernels.SCALE_FLOOR)
+        return dict(it_standardize=True, it_moments=self.it_input_moments_, it_seen=self.it_inputs_seen_,
+                    it_scale_floor=kernels.SCALE_FLOOR)
 
     def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
         """Forget everything, then :meth:`partial_fit` ``epochs`` (a positive int) times over the stimuli.
