@@ -170,15 +170,19 @@ def test_bad_searches_are_refused_and_change_nothing(trained, stimuli, value):
     np.testing.assert_array_equal(net.it_.bottom_up_, weights)
 
 
-@pytest.mark.parametrize("value", [-0.1, 1.5, "0.9"])
-def test_bad_search_thresholds_are_refused(trained, stimuli, value):
+@pytest.mark.parametrize("name, value, kept", [
+    *[("it_search_below", value, 0.9) for value in (-0.1, 1.5, "0.9")],
+    *[("it_search_v2_weight", value, 0.25) for value in (-0.1, 1.5, "0.25", None)],
+])
+def test_bad_search_settings_are_refused(trained, stimuli, name, value, kept):
+    """A threshold or a V2 share outside [0, 1], or not a number, is refused at predict."""
     net = trained
-    net.set_params(it_search_below=value)
+    net.set_params(**{name: value})
     try:
-        with pytest.raises((ValueError, TypeError), match="it_search_below"):
+        with pytest.raises((ValueError, TypeError), match=name):
             net.predict(stimuli[0][:3])
     finally:
-        net.set_params(it_search_below=0.9)
+        net.set_params(**{name: kept})
 
 
 def test_v2_s_share_in_the_search_pulls_attention_towards_v2_s_own_choice(trained, test_stimuli):
@@ -202,14 +206,3 @@ def test_files_saved_before_v2_s_share_load_with_it_match_alone(trained, stimuli
     net.set_params(it_search=1)
     assert old.it_search_v2_weight == 0.0
     np.testing.assert_array_equal(old.predict(X).v2_winners, alone.v2_winners)
-
-
-@pytest.mark.parametrize("value", [-0.1, 1.5, "0.25", None])
-def test_bad_v2_shares_are_refused(trained, stimuli, value):
-    net = trained
-    net.set_params(it_search_v2_weight=value)
-    try:
-        with pytest.raises((ValueError, TypeError), match="it_search_v2_weight"):
-            net.predict(stimuli[0][:3])
-    finally:
-        net.set_params(it_search_v2_weight=0.25)

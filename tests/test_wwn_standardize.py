@@ -6,7 +6,7 @@ import pytest
 from cortexdev import io
 from cortexdev.data import natural_images, paper_objects, where_what_stimuli
 from cortexdev.pathway.pooled import PooledCoder
-from cortexdev.plasticity import AmnesicSchedule, learning_rate
+from cortexdev.plasticity import AmnesicMeanCovariance, AmnesicSchedule
 from cortexdev.wwn import WhereWhatNetwork, kernels
 from cortexdev.wwn.network import IT_SEARCH_DEFAULT
 
@@ -32,14 +32,11 @@ def _object_codes(net, X, P):
 
 
 def _reference_moments(codes, schedule):
-    """The amnesic mean and variance of each input, in a plain loop over the codes (Eq. 3.18's rate)."""
-    mean, var = np.zeros(codes.shape[1]), np.zeros(codes.shape[1])
-    for n, x in enumerate(codes, start=1):
-        phi = float(learning_rate(n, schedule))
-        mean = mean + phi * (x - mean)
-        var = (1 - phi) * var + phi * (x - mean) ** 2
+    """The amnesic mean and each input's variance after the codes, by the package's own estimator (Eq. 2.2-2.3)."""
+    acc = AmnesicMeanCovariance(codes.shape[1], schedule=schedule).update(codes)
+    var = np.diag(acc.covariance_).copy()
     std = np.sqrt(var)
-    return mean, var, std + kernels.SCALE_FLOOR * std.mean()
+    return acc.mean_, var, std + kernels.SCALE_FLOOR * std.mean()
 
 
 def _standardized(codes, moments):

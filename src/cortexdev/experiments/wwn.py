@@ -33,7 +33,7 @@ __all__ = [
     "report", "write", "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
-# The choices a literal reading of §5.3-5.7 leaves open, and the nine additions
+# The choices a literal reading of §5.3-5.7 leaves open, and the eleven additions
 # (recruitment in V2 and in PP/IT, the centre-surround stage, the type gate,
 # PP's feedback gain, IT reading V1's pooled code, shared V2 templates, a
 # pulvinar of one position, IT's search among V2's places), each flipped

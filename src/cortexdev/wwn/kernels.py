@@ -28,7 +28,7 @@ WINDOW_WINNER, GLOBAL_WINNER = 0, 1
 SEARCH_SPACING = 1
 """IT's search (:func:`search_candidates`): candidate positions lie more than this many positions apart per axis."""
 SCALE_FLOOR = 1.0
-"""IT's input standardisation (:func:`adapt_moments`), ``Wiring.it_scale_floor``: each input's scale is its amnesic
+"""IT's input standardisation (:func:`adapt_moments`): each input's scale is its amnesic
 standard deviation plus this fraction of the inputs' mean standard deviation, so that an input that hardly varies is
 not magnified when a window brings it something new (docs/design-notes.md, "it_standardize": 0.05 magnified the
 near-silent inputs of thin digits and lost 5-7 points on them)."""
@@ -84,8 +84,6 @@ class Wiring(NamedTuple):
     """(3, F) the amnesic mean, variance and scale of each code input (:func:`adapt_moments`), learned in training."""
     it_seen: np.ndarray
     """(1,) int64: the codes the moments have averaged (their age)."""
-    it_scale_floor: float
-    """Each input's scale is its standard deviation plus this fraction of the inputs' mean one (:func:`adapt_moments`)."""
 
 
 class Scratch(NamedTuple):
@@ -342,13 +340,14 @@ def dense_cosine32(W32, w_norm, x, out):
 
 
 @njit(cache=True)
-def adapt_moments(code, moments, seen, schedule, floor_share):
+def adapt_moments(code, moments, seen, schedule):
     """IT's input adaptation, in training: the amnesic mean and variance of each input of a V1 ``code`` (1-D).
 
     The amnesic average of Eq. 3.18 (chapter 3), with IT's plasticity
     schedule over ``seen``, the codes averaged so far: ``mean += Phi (x -
-    mean)``, then ``var <- (1 - Phi) var + Phi (x - mean)**2``; each input's
-    scale is its standard deviation plus ``floor_share`` times their mean.
+    mean)``, then ``var <- (1 - Phi) var + Phi (x - mean)**2``, the diagonal of
+    :class:`cortexdev.plasticity.AmnesicMeanCovariance`'s rule; each input's
+    scale is its standard deviation plus :data:`SCALE_FLOOR` times their mean.
     A zero code (a window without contrast) is silent and changes nothing.
     """
     if np.dot(code, code) == 0.0:
@@ -363,7 +362,7 @@ def adapt_moments(code, moments, seen, schedule, floor_share):
         var[i] = (1.0 - phi) * var[i] + phi * d * d
         scale[i] = np.sqrt(var[i])
         total += scale[i]
-    floor = floor_share * total / code.shape[0]
+    floor = SCALE_FLOOR * total / code.shape[0]
     for i in range(code.shape[0]):
         scale[i] += floor
 
@@ -603,7 +602,7 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
                 if p != coded:
                     attended_code(stimuli[s], p // n_pos, p % n_pos, size, wiring.v1, window, code)
                     if wiring.it_standardize:  # IT adapts to the codes it sees, then reads this one standardised
-                        adapt_moments(code[0], wiring.it_moments, wiring.it_seen, it.schedule, wiring.it_scale_floor)
+                        adapt_moments(code[0], wiring.it_moments, wiring.it_seen, it.schedule)
                         standardize(code[0], wiring.it_moments)
                     dense_cosine32(W32, it.bottom_norms, code[0], work[2].bottom)
                     coded = p

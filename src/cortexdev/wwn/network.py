@@ -660,10 +660,8 @@ class WhereWhatNetwork(BaseEstimator):
         """IT's input standardisation for the wiring: whether it is on, its moments and their age (zeros when off)."""
         on = bool(getattr(self, "it_standardize_", False))  # saved before the option: off
         if not on:
-            return dict(it_standardize=False, it_moments=np.zeros((3, 1)), it_seen=np.zeros(1, dtype=np.int64),
-                        it_scale_floor=kernels.SCALE_FLOOR)
-        return dict(it_standardize=True, it_moments=self.it_input_moments_, it_seen=self.it_inputs_seen_,
-                    it_scale_floor=kernels.SCALE_FLOOR)
+            return dict(it_standardize=False, it_moments=np.zeros((3, 1)), it_seen=np.zeros(1, dtype=np.int64))
+        return dict(it_standardize=True, it_moments=self.it_input_moments_, it_seen=self.it_inputs_seen_)
 
     def fit(self, images, positions, types, epochs: int = 1) -> "WhereWhatNetwork":
         """Forget everything, then :meth:`partial_fit` ``epochs`` (a positive int) times over the stimuli.
