@@ -490,7 +490,9 @@ def test_objects_from_a_folder_and_the_literal_variants(tmp_path, paper):
         "neighbourhood_layers", "exclude_unfired", "center_windows", "normalize_windows", "pulvinar_winner", "competition",
         "recruit_below", "premotor_recruit_below", "surround_sigma", "type_gate", "pp_feedback_gain", "g_slope", "init",
         "it_input", "v2_shared", "pulvinar_radius", "it_search", "it_standardize", "it_search_v2_weight",
+        "it_grid",
     }
+    assert literal["it_grid"] == (20, 20)  # the dissertation's IT
     assert literal["init"] == "gaussian" and literal["g_slope"] > 0
     assert literal["v2_shared"] is False and literal["pulvinar_radius"] == 1  # the dissertation's V2 and Eq. 5.1
     X, P, T = where_what_stimuli(paper[0], natural_images("train"), n=20, rng=0)

@@ -104,11 +104,38 @@ def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(t
         prediction = net.predict(X, **({"positions": P} if mode == "where" else {"types": T} if mode == "what" else {}))
         work = kernels.test_work(areas, wiring, wiring.v1[0].astype(np.float32))
         none, nothing = np.full(search, -1), np.zeros((search, net.it_.n_neurons))
-        W32 = net.it_.bottom_up_.astype(np.float32)
+        neurons = np.flatnonzero(candidates[2])
+        it32 = (net.it_.bottom_up_[neurons].astype(np.float32), neurons)
         alone = np.array([kernels._test_sample(bottom[s], images[s], gp[s], gt[s], areas, candidates, wiring, work, none,
-                                               nothing, W32) for s in range(120)])
+                                               nothing, it32) for s in range(120)])
         np.testing.assert_array_equal(prediction.v2_winners, alone[:, 0], err_msg=mode)
         np.testing.assert_array_equal(prediction.types, alone[:, 2], err_msg=mode)
         np.testing.assert_array_equal(prediction.positions[:, 0] * net.n_positions + prediction.positions[:, 1],
                                       alone[:, 1], err_msg=mode)
     net.set_params(it_search=1)
+
+
+def test_candidate_cosines_are_the_float64_cosines_of_the_chosen_neurons_and_zero_elsewhere():
+    rng = np.random.default_rng(7)
+    W = rng.standard_normal((30, 40))
+    x = rng.standard_normal(40)
+    neurons = np.array([0, 3, 4, 17, 29])
+    out = np.full(30, 5.0)
+    kernels.candidate_cosines32((W[neurons].astype(np.float32), neurons), np.linalg.norm(W, axis=1), x, out)
+    reference = W @ x / np.linalg.norm(W, axis=1) / np.linalg.norm(x)
+    np.testing.assert_allclose(out[neurons], reference[neurons], rtol=0, atol=1e-6)
+    assert np.all(np.delete(out, neurons) == 0.0)
+
+
+def test_it_neurons_that_never_fired_are_not_read_at_test_time(stimuli):
+    """IT is a capacity: the weights of its unfired neurons, which cannot win, change no answer (and cost nothing)."""
+    net = WhereWhatNetwork(n_types=5, it_grid=(40, 40), neighbourhood_samples=100, random_state=0).partial_fit(*stimuli)
+    fired = net.it_.ages_.ravel() > 1
+    assert 0 < fired.sum() < 200  # five fixed objects recruit few of the 1 600
+    X = stimuli[0][:60]
+    before = net.respond(X)
+    net.it_.bottom_up_[~fired] = np.random.default_rng(3).random(((~fired).sum(), net.it_.n_inputs))
+    after = net.respond(X)
+    for field in ("positions", "types", "v2_winners", "tm", "pm"):
+        np.testing.assert_array_equal(getattr(after, field), getattr(before, field), err_msg=field)
+    np.testing.assert_array_equal(after.it[:, fired], before.it[:, fired])

@@ -33,11 +33,11 @@ __all__ = [
     "report", "write", "DISSERTATION", "LITERAL_VARIANTS",
 ]
 
-# The choices a literal reading of §5.3-5.7 leaves open, and the eleven additions
+# The choices a literal reading of §5.3-5.7 leaves open, and the twelve additions
 # (recruitment in V2 and in PP/IT, the centre-surround stage, the type gate,
-# PP's feedback gain, IT reading V1's pooled code, shared V2 templates, a
-# pulvinar of one position, IT's search among V2's places), each flipped
-# alone, and all flipped together (the literal network).
+# PP's feedback gain, IT reading V1's pooled code standardised, an IT of 1 600
+# neurons, shared V2 templates, a pulvinar of one position, IT's search among
+# V2's places), each flipped alone, and all flipped together (the literal network).
 LITERAL_VARIANTS = {
     "neighbourhood in PP/IT too": {"neighbourhood_layers": "all"},
     "unfired neurons may win": {"exclude_unfired": False},
@@ -56,6 +56,7 @@ LITERAL_VARIANTS = {
     "V2's winner alone places the window (no IT search)": {"it_search": 1},
     "IT's match alone scores the search's places": {"it_search_v2_weight": 0.0},
     "IT reads the V1 codes as they are (no input adaptation)": {"it_standardize": False},
+    "IT of 20 x 20 neurons (the dissertation's)": {"it_grid": (20, 20)},
     "sigmoid g on the pre-responses (Eq. 4.10)": {"g_slope": 5.0},
     "Gaussian-template initialisation (§5.7.1)": {"init": "gaussian"},
 }

@@ -136,17 +136,18 @@ def report(m: dict, variants: dict | None = None) -> str:
     if variants:
         lines += [
             "",
-            "## The choices a literal reading leaves open, and the eleven additions",
+            "## The choices a literal reading leaves open, and the twelve additions",
             "",
             "Free viewing after the epochs shown, each choice flipped alone from the defaults, then all together. "
-            "Eleven defaults are not in the dissertation: recruitment of idle V2 neurons (`recruit_below`), "
+            "Twelve defaults are not in the dissertation: recruitment of idle V2 neurons (`recruit_below`), "
             "recruitment of unfired PP/IT neurons for a position or type no winner stands for yet "
             "(`premotor_recruit_below`), a centre-surround stage in front of V2 standing for the LGN it omits "
             "(`surround_sigma`: V2 sees each image minus its Gaussian blur), a type gate under the pulvinar "
             "(`type_gate`: in training only V2 neurons of the imposed type may win), a gain on PP's response in "
             "V2's top-down input (`pp_feedback_gain`), IT reading the pooled V1 code of the window V2 attends "
             "(`it_input`, with recruitment by match, `it_recruit_below`) standardised by the amnesic moments of "
-            "the codes it has seen (`it_standardize`), V2 templates shared by every position "
+            "the codes it has seen (`it_standardize`), an IT of 1 600 neurons (`it_grid`; the dissertation's 400), "
+            "V2 templates shared by every position "
             "(`v2_shared`), a training pulvinar of the object's position alone (`pulvinar_radius`) and, at test "
             "time, IT choosing the attended window among V2's best places (`it_search`), by its match and V2's "
             "(`it_search_v2_weight`). Their rows are the "

@@ -330,6 +330,20 @@ def attended_code(image, r, c, size, v1, window, out):
 
 
 @njit(cache=True)
+def candidate_cosines32(it32, w_norm, x, out):
+    """:func:`dense_cosine32` at test time, over the neurons that may win: ``it32`` = (W32, neurons), the float32
+    copies of the rows ``neurons`` of the weights; ``out[neurons[i]]`` receives their cosines and every other
+    neuron's reads 0 (it cannot win: an IT neuron that never fired, with ``exclude_unfired``), so that the product
+    costs what the fired neurons do."""
+    W32, neurons = it32
+    dots = W32 @ x.astype(np.float32)
+    x_norm = np.sqrt(np.dot(x, x))
+    out[:] = 0.0
+    for i in range(neurons.shape[0]):
+        out[neurons[i]] = kernels.cosine(float(dots[i]), w_norm[neurons[i]], x_norm)
+
+
+@njit(cache=True)
 def dense_cosine32(W32, w_norm, x, out):
     """out[i] = cos(W[i], x) for a dense x, one matrix-vector product (BLAS) with ``W32``, a float32 copy of
     the weights W (about 1e-7 relative; half the memory read); the norms are those of W, ``w_norm``, and of ``x``."""
@@ -751,7 +765,7 @@ def search_candidates(v2_pre, candidates, depth, n_pos, k, scores, chosen):
 
 
 @njit(cache=True)
-def _cosines_at(p, image, it, wiring, work, W32, n_pos):
+def _cosines_at(p, image, it, wiring, work, it32, n_pos):
     """The slot of ``work.cached`` that holds IT's bottom-up cosines at position ``p``'s window, coding it if none does."""
     free = -1
     for i in range(work.cached_at.shape[0]):
@@ -764,13 +778,13 @@ def _cosines_at(p, image, it, wiring, work, W32, n_pos):
     attended_code(image, p // n_pos, p % n_pos, wiring.object_size, wiring.v1, work.window, work.code)
     if wiring.it_standardize:
         standardize(work.code[0], wiring.it_moments)
-    dense_cosine32(W32, it.bottom_norms, work.code[0], work.cached[free])
+    candidate_cosines32(it32, it.bottom_norms, work.code[0], work.cached[free])
     work.cached_at[free] = p
     return free
 
 
 @njit(cache=True)
-def _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos):
+def _search(w2, image, it, candidates, wiring, work, it32, depth, n_pos):
     """IT's search (``it_search`` > 1): (V2's winner, its window's slot in ``work.cached``) after IT chose the place.
 
     Among V2's candidate positions (:func:`search_candidates` on the
@@ -784,7 +798,7 @@ def _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos):
     best_slot, best_p, best = -1, -1, -np.inf
     for i in range(m):
         p = work.chosen[i]
-        slot = _cosines_at(p, image, it, wiring, work, W32, n_pos)
+        slot = _cosines_at(p, image, it, wiring, work, it32, n_pos)
         j = compete(it, work.cached[slot], work.it_top, wiring.separate, candidates[2], work.it_pre)
         if j < 0:
             continue
@@ -794,7 +808,7 @@ def _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos):
         if score > best:
             best_slot, best_p, best = slot, p, score
     if best_slot < 0:  # IT has no candidate neuron: V2's winner stays
-        return w2, _cosines_at(w2 // depth, image, it, wiring, work, W32, n_pos)
+        return w2, _cosines_at(w2 // depth, image, it, wiring, work, it32, n_pos)
     w2 = _best_among(work.v2_pre, candidates[0], best_p * depth, (best_p + 1) * depth)[0]
     work.y2[:] = 0.0
     work.y2[w2] = work.v2_pre[w2]
@@ -808,21 +822,23 @@ def best_match(cosines, candidates):
 
 
 @njit(cache=True)
-def _block_cosines(codes, W32, w_norm, rows, slots, wiring, it_bottom):
+def _block_cosines(codes, it32, w_norm, rows, slots, wiring, it_bottom):
     """``it_bottom[rows[i], slots[i]]`` = IT's bottom-up cosines to ``codes[i]`` (standardised in place first, with
-    ``wiring.it_standardize``), one float32 matrix product."""
+    ``wiring.it_standardize``), one float32 matrix product over the neurons of ``it32`` (:func:`candidate_cosines32`);
+    the other neurons' entries are left as they are (zero)."""
     if wiring.it_standardize:
         for i in range(codes.shape[0]):
             standardize(codes[i], wiring.it_moments)
+    W32, neurons = it32
     dots = np.dot(codes.astype(np.float32), W32.T)
     for i in range(codes.shape[0]):
         x_norm = np.sqrt(np.dot(codes[i], codes[i]))
-        for j in range(it_bottom.shape[2]):
-            it_bottom[rows[i], slots[i], j] = kernels.cosine(float(dots[i, j]), w_norm[j], x_norm)
+        for j in range(neurons.shape[0]):
+            it_bottom[rows[i], slots[i], neurons[j]] = kernels.cosine(float(dots[i, j]), w_norm[neurons[j]], x_norm)
 
 
 @njit(cache=True)
-def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, fields32, W32, first, it_bottom):
+def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, fields32, it32, first, it_bottom):
     """With IT reading V1: each sample's IT bottom-up cosines at the windows of its first iteration.
 
     A first iteration's V2 has no top-down input (the PP and IT responses are
@@ -835,8 +851,9 @@ def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, field
     instead of one matrix-vector product per window (:func:`_test_sample`
     starts its cache from them). The search's windows are coded from the
     image's V1 map (:func:`v1_map`). The products are float32, as V2's
-    batched bottom-up ones are: ``fields32`` the V1 fields, ``W32`` IT's
-    bottom-up weights (the norms stay float64's).
+    batched bottom-up ones are: ``fields32`` the V1 fields, ``it32`` (W32,
+    neurons) the rows of IT's bottom-up weights of the neurons that may win
+    (:func:`candidate_cosines32`; the norms stay float64's).
     """
     v2, it = areas[0], areas[2]
     depth, n_pos = v2.grid[2], v2.grid[1]
@@ -855,7 +872,7 @@ def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, field
         if k > 1:
             m = search_candidates(work.v2_pre, candidates[0], depth, n_pos, k, work.position_scores, work.chosen)
             places[s, :m] = work.chosen[:m]
-    _block_cosines(codes, W32, it.bottom_norms, np.arange(n), np.zeros(n, dtype=np.int64), wiring, it_bottom)
+    _block_cosines(codes, it32, it.bottom_norms, np.arange(n), np.zeros(n, dtype=np.int64), wiring, it_bottom)
     if k == 1:
         return
     searching = np.zeros(n, dtype=np.bool_)
@@ -881,18 +898,18 @@ def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, field
             first[s, slot], rows[c], slots[c] = p, s, slot
             slot += 1
             c += 1
-    _block_cosines(codes[:c], W32, it.bottom_norms, rows[:c], slots[:c], wiring, it_bottom)
+    _block_cosines(codes[:c], it32, it.bottom_norms, rows[:c], slots[:c], wiring, it_bottom)
 
 
 @njit(cache=True)
-def _test_sample(bottom_up, image, given_position, given_type, areas, candidates, wiring, work, first, it_first, W32):
+def _test_sample(bottom_up, image, given_position, given_type, areas, candidates, wiring, work, first, it_first, it32):
     """One sample's test-time iterations (no pulvinar, no learning); returns (V2 winner, PM winner, TM winner).
 
     ``image`` is the raw image (IT's V1 code reads it, when IT reads V1);
     ``first`` (K,) and ``it_first`` (K, n_it) hold IT's bottom-up cosines at
     the windows of the first iteration (:func:`first_it_bottom_up`; -1: none),
     the sample's cache starts from them; a window coded on the spot is read
-    through ``W32``, the float32 copy of IT's weights (:func:`dense_cosine32`).
+    through ``it32``, the float32 copy of the weights of IT's neurons that may win (:func:`candidate_cosines32`).
     ``work`` keeps every area's pre-response of the last iteration (PM's and TM's of the final responses).
     """
     v2, pp, it, pm, tm = areas
@@ -916,9 +933,9 @@ def _test_sample(bottom_up, image, given_position, given_type, areas, candidates
         kernels.sparse_cosine(v2.top_down, v2.top_norms, work.z2, work.v2_top)
         w2 = _respond_top1(v2, bottom_up, work.v2_top, wiring.separate, candidates[0], work.y2, work.v2_pre)
         if wiring.it_pooled:
-            slot = _cosines_at(w2 // depth, image, it, wiring, work, W32, n_pos)
+            slot = _cosines_at(w2 // depth, image, it, wiring, work, it32, n_pos)
             if wiring.it_search > 1 and best_match(work.cached[slot], candidates[2]) < wiring.it_search_below:
-                w2, slot = _search(w2, image, it, candidates, wiring, work, W32, depth, n_pos)
+                w2, slot = _search(w2, image, it, candidates, wiring, work, it32, depth, n_pos)
             work.it_bottom[:] = work.cached[slot]
         else:
             kernels.sparse_cosine(it.bottom_up, it.bottom_norms, work.y2, work.it_bottom)
@@ -934,40 +951,40 @@ def _test_sample(bottom_up, image, given_position, given_type, areas, candidates
 
 
 @njit(cache=True)
-def _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32):
+def _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, it32):
     """(first, it_first) for :func:`_test_sample`: :func:`first_it_bottom_up` when IT reads V1, else none."""
     n = bottom_up.shape[0]
     k = wiring.it_search if wiring.it_pooled else 1
     first = np.full((n, k), -1, dtype=np.int64)
     if not wiring.it_pooled:
         return first, np.zeros((n, k, 0))
-    it_first = np.empty((n, k, areas[2].bottom_up.shape[0]))
-    first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, fields32, W32, first, it_first)
+    it_first = np.zeros((n, k, areas[2].bottom_up.shape[0]))
+    first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, fields32, it32, first, it_first)
     return first, it_first
 
 
 @njit(cache=True)
-def predict(bottom_up, images, given_positions, given_types, areas, candidates, wiring, fields32, W32, out_positions,
+def predict(bottom_up, images, given_positions, given_types, areas, candidates, wiring, fields32, it32, out_positions,
             out_types, out_v2):
     """Test-time iterations (no pulvinar, no learning) from the V2-L4 pre-responses ``bottom_up`` of raw ``images``.
 
     ``given_positions[s] >= 0`` imposes PM (position-based attention),
     ``given_types[s] >= 0`` imposes TM (object-based attention); -1 is free viewing.
     ``candidates`` holds, per area, the neurons that may win. With IT reading
-    V1, ``fields32`` and ``W32`` are float32 copies of the V1 fields and of IT's
-    bottom-up weights (:func:`first_it_bottom_up`); otherwise they are unused.
+    V1, ``fields32`` is a float32 copy of the V1 fields and ``it32`` (W32, neurons) one of the bottom-up weights
+    of IT's neurons that may win, and their indices (:func:`candidate_cosines32`); otherwise they are unused.
     """
     work = test_work(areas, wiring, fields32)
-    first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32)
+    first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, it32)
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
             bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work, first[s],
-            it_first[s], W32
+            it_first[s], it32
         )
 
 
 @njit(cache=True)
-def respond(bottom_up, images, given_positions, given_types, areas, candidates, wiring, fields32, W32, out_positions,
+def respond(bottom_up, images, given_positions, given_types, areas, candidates, wiring, fields32, it32, out_positions,
             out_types, out_v2, responses):
     """:func:`predict`, also keeping each sample's pre-responses: ``responses`` is (V2, PP, IT, PM, TM), (N, n) each.
 
@@ -975,11 +992,11 @@ def respond(bottom_up, images, given_positions, given_types, areas, candidates, 
     PM and TM: those the motors' answers are read from.
     """
     work = test_work(areas, wiring, fields32)
-    first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, W32)
+    first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, it32)
     for s in range(bottom_up.shape[0]):
         out_v2[s], out_positions[s], out_types[s] = _test_sample(
             bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work, first[s],
-            it_first[s], W32
+            it_first[s], it32
         )
         responses[0][s] = work.v2_pre
         responses[1][s] = work.pp_pre

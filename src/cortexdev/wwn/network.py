@@ -53,6 +53,9 @@ IT_SEARCH_V2_WEIGHT_DEFAULT = 0.25
 validation (docs/design-notes.md, "it_standardize")."""
 IT_STANDARDIZE_DEFAULT = True
 """Default ``it_standardize``, chosen on both tasks' validation (docs/benchmarks.md, "Issue 17: IT adapts to its input")."""
+IT_GRID_DEFAULT = (40, 40)
+"""Default ``it_grid``: 1 600 IT neurons, chosen with ``it_standardize`` by leaving out one training photograph and a
+fifth of the training instances (docs/benchmarks.md, "Issue 17: an IT of 1 600 neurons"); the dissertation's is 20 x 20."""
 IT_INPUTS = ("v2", "pooled")
 _V1_PATCH, _V1_FILTERS = 5, 32
 """The V1 bank IT reads with ``it_input="pooled"``: :func:`cortexdev.pathway.pooled.small_filter_bank`'s default."""
@@ -126,8 +129,20 @@ class WhereWhatNetwork(BaseEstimator):
         ``input_size - object_size + 1`` positions per axis (20).
     v2_depth : int
         V2 neurons per position (3).
-    pp_grid, it_grid : (rows, cols)
-        PP and IT neuron grids (20 x 20).
+    pp_grid : (rows, cols)
+        PP's neuron grid (20 x 20).
+    it_grid : (rows, cols)
+        IT's neuron grid: a capacity, of which recruitment (``it_recruit_below``)
+        uses what the types' variation asks for. Default 40 x 40 (1 600
+        neurons), a change from the dissertation's 20 x 20: in validation on
+        held-out training instances (30 epochs) Fashion-MNIST went from
+        86.30 % with 400 neurons to 86.78 % with 800, 87.17 % with 1 200 and
+        88.28 % with 1 600; the paper task's five objects use 9 of them
+        either way, with the same scores (docs/benchmarks.md, "Issue 17: an
+        IT of 1 600 neurons"). At test time IT's cosines are computed for
+        the neurons that fired alone (with ``exclude_unfired``), so an IT that
+        recruited few costs little. Before ``it_standardize``, more IT
+        neurons did not help.
     alpha_v2, alpha_pp, alpha_it : float in [0, 1]
         Weight of L4 (bottom-up) against L2/3 (top-down) in Eq. 5.5: 0.75 in
         V2, 0.25 in PP and IT.
@@ -328,7 +343,7 @@ class WhereWhatNetwork(BaseEstimator):
         object_size=21,
         v2_depth=3,
         pp_grid=(20, 20),
-        it_grid=(20, 20),
+        it_grid=IT_GRID_DEFAULT,
         alpha_v2=0.75,
         gamma_v2=0.75,
         alpha_pp=0.25,
@@ -812,13 +827,14 @@ class WhereWhatNetwork(BaseEstimator):
         candidates = tuple(self._candidates(layer) for layer in self._areas())
         wiring = self._wiring()
         responses = tuple(np.zeros((n, layer.n_neurons)) for layer in self._areas()) if keep else None
-        if wiring.it_pooled:  # the float32 products of each block's first IT cosines (kernels.first_it_bottom_up)
-            fields32, W32 = wiring.v1[0].astype(np.float32), self.it_.bottom_up_.astype(np.float32)
+        if wiring.it_pooled:  # the float32 products of IT's cosines, over the neurons that may win (kernels.candidate_cosines32)
+            neurons = np.flatnonzero(candidates[2])
+            fields32, it32 = wiring.v1[0].astype(np.float32), (self.it_.bottom_up_[neurons].astype(np.float32), neurons)
         else:
-            fields32, W32 = np.zeros((1, 1), dtype=np.float32), np.zeros((1, 1), dtype=np.float32)
+            fields32, it32 = np.zeros((1, 1), dtype=np.float32), (np.zeros((1, 1), dtype=np.float32), np.zeros(1, dtype=np.int64))
         for start, block in self._bottom_up_blocks(images, _CHUNK):
             part = slice(start, start + len(block))
-            args = (block, images[part], given_p[part], given_t[part], areas, candidates, wiring, fields32, W32,
+            args = (block, images[part], given_p[part], given_t[part], areas, candidates, wiring, fields32, it32,
                     out_p[part], out_t[part], out_v2[part])
             if not keep:
                 kernels.predict(*args)
