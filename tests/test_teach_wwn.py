@@ -83,8 +83,9 @@ def test_the_three_modes_answer_with_the_attended_location_and_the_maps(state):
     free = attend(api, stimulus=7)
     assert free["mode"] == "free" and free["given"] == {}
     assert len(free["v2_winner"]["weights"]) == 21 and len(free["v2_winner"]["weights"][0]) == 21
-    for name in ("v2", "pp", "it", "pm"):
+    for name in ("v2", "pp", "pm"):  # the positions' grid, and PP's
         assert np.shape(free["maps"][name]) == (20, 20), name
+    assert np.shape(free["maps"]["it"]) == (40, 40)  # IT's grid (it_grid)
     assert len(free["maps"]["tm"]) == 5
     row, col = free["attended"]["position"]
     assert free["attended"]["box"] == [row, col, row + 21, col + 21]

@@ -6,7 +6,7 @@ from scipy.ndimage import gaussian_filter
 
 from cortexdev.data import natural_images, paper_objects, where_what_stimuli
 from cortexdev.pathway.pooled import PooledCoder, code_from_map, pooled_code, v1_map
-from cortexdev.wwn import WhereWhatNetwork, kernels
+from cortexdev.wwn import WhereWhatNetwork, kernels, recall
 from cortexdev.wwn.network import _blur_operator
 
 
@@ -88,7 +88,7 @@ def test_a_window_s_code_from_the_image_s_v1_map_is_its_attended_code():
 
 @pytest.mark.parametrize("search", [1, 8])
 def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(trained, stimuli, search):
-    """kernels.predict (first-iteration IT cosines for the block) against _test_sample alone (each window coded
+    """recall.predict (first-iteration IT cosines for the block) against _test_sample alone (each window coded
     on the spot), in the three attention modes, V2's winner alone or IT's search among 8 places."""
     net = trained
     net.set_params(it_search=search)
@@ -102,11 +102,11 @@ def test_predict_with_the_block_s_first_it_cosines_answers_as_sample_by_sample(t
              "what": (np.full(120, -1), T.astype(np.int64))}
     for mode, (gp, gt) in given.items():
         prediction = net.predict(X, **({"positions": P} if mode == "where" else {"types": T} if mode == "what" else {}))
-        work = kernels.test_work(areas, wiring, wiring.v1[0].astype(np.float32))
+        work = recall.test_work(areas, wiring, wiring.v1[0].astype(np.float32))
         none, nothing = np.full(search, -1), np.zeros((search, net.it_.n_neurons))
         neurons = np.flatnonzero(candidates[2])
         it32 = (net.it_.bottom_up_[neurons].astype(np.float32), neurons)
-        alone = np.array([kernels._test_sample(bottom[s], images[s], gp[s], gt[s], areas, candidates, wiring, work, none,
+        alone = np.array([recall._test_sample(bottom[s], images[s], gp[s], gt[s], areas, candidates, wiring, work, none,
                                                nothing, it32) for s in range(120)])
         np.testing.assert_array_equal(prediction.v2_winners, alone[:, 0], err_msg=mode)
         np.testing.assert_array_equal(prediction.types, alone[:, 2], err_msg=mode)
@@ -121,7 +121,7 @@ def test_candidate_cosines_are_the_float64_cosines_of_the_chosen_neurons_and_zer
     x = rng.standard_normal(40)
     neurons = np.array([0, 3, 4, 17, 29])
     out = np.full(30, 5.0)
-    kernels.candidate_cosines32((W[neurons].astype(np.float32), neurons), np.linalg.norm(W, axis=1), x, out)
+    recall.candidate_cosines32((W[neurons].astype(np.float32), neurons), np.linalg.norm(W, axis=1), x, out)
     reference = W @ x / np.linalg.norm(W, axis=1) / np.linalg.norm(x)
     np.testing.assert_allclose(out[neurons], reference[neurons], rtol=0, atol=1e-6)
     assert np.all(np.delete(out, neurons) == 0.0)

@@ -6,7 +6,7 @@ import pytest
 from cortexdev import io
 from cortexdev.data import natural_images, paper_objects, where_what_stimuli
 from cortexdev.pathway.pooled import PooledCoder
-from cortexdev.wwn import WhereWhatNetwork, kernels
+from cortexdev.wwn import WhereWhatNetwork, recall
 
 
 @pytest.fixture(scope="module")
@@ -48,13 +48,13 @@ def test_the_candidates_are_v2_s_best_places_apart(k):
     candidates = rng.random(pre.shape) > 0.2
     candidates[: 5 * depth] = False  # positions without a candidate neuron never compete
     scores, chosen = np.empty(n_pos * n_pos), np.zeros(k, dtype=np.int64)
-    m = kernels.search_candidates(pre, candidates, depth, n_pos, k, scores, chosen)
+    m = recall.search_candidates(pre, candidates, depth, n_pos, k, scores, chosen)
     best = np.where(candidates, pre, -np.inf).reshape(n_pos * n_pos, depth).max(axis=1)
-    assert chosen[:m].tolist() == _greedy_reference(best, n_pos, k, kernels.SEARCH_SPACING)
+    assert chosen[:m].tolist() == _greedy_reference(best, n_pos, k, recall.SEARCH_SPACING)
     assert m == k or k == 40  # a 9 x 9 grid holds fewer than 40 places two apart
     rows, cols = np.divmod(chosen[:m], n_pos)
     apart = np.maximum(abs(rows[:, None] - rows), abs(cols[:, None] - cols))
-    assert np.all(apart[~np.eye(m, dtype=bool)] > kernels.SEARCH_SPACING)
+    assert np.all(apart[~np.eye(m, dtype=bool)] > recall.SEARCH_SPACING)
 
 
 def test_attention_goes_where_it_matches_best(trained, test_stimuli):
@@ -74,7 +74,7 @@ def test_attention_goes_where_it_matches_best(trained, test_stimuli):
     moved = 0
     for t in range(len(X)):
         best = np.where(v2_ok, response.v2[t], -np.inf).reshape(-1, depth).max(axis=1)
-        places = _greedy_reference(best, n_pos, k, kernels.SEARCH_SPACING)
+        places = _greedy_reference(best, n_pos, k, recall.SEARCH_SPACING)
         windows = np.stack([X[t][p // n_pos : p // n_pos + net.object_size, p % n_pos : p % n_pos + net.object_size]
                             for p in places])
         codes = coder.transform(windows)

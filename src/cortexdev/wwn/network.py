@@ -15,7 +15,7 @@ from cortexdev.io import register
 from cortexdev.layers import InPlaceLayer, neighbourhood_offsets
 from cortexdev.layers import kernels as layer_kernels
 from cortexdev.pathway.pooled import PooledCoder
-from cortexdev.wwn import kernels
+from cortexdev.wwn import kernels, recall
 from cortexdev.wwn.blocks import batched_bottom_up
 from cortexdev.wwn.state import check_network_state
 
@@ -299,7 +299,7 @@ class WhereWhatNetwork(BaseEstimator):
         pre-response, so that a given type looks for itself); V2's best
         neuron there is its winner.
         What V2's templates miss in a cluttered background, IT's finer code
-        can still tell (:func:`cortexdev.wwn.kernels.search_candidates`).
+        can still tell (:func:`cortexdev.wwn.recall.search_candidates`).
         Training is unchanged (the pulvinar places V2's winner), so the
         setting may be changed on a trained network. Files saved before it
         load with 1. Default 8: in validation on held-out training instances
@@ -794,7 +794,7 @@ class WhereWhatNetwork(BaseEstimator):
     def respond(self, images, positions=None, types=None) -> WhereWhatResponse:
         """:meth:`predict`, with each area's pre-responses: what the maps of attention show.
 
-        The same kernel as :meth:`predict` answers (:func:`cortexdev.wwn.kernels.respond`),
+        The same kernel as :meth:`predict` answers (:func:`cortexdev.wwn.recall.respond`),
         so ``positions``, ``types`` and ``v2_winners`` are :meth:`predict`'s, bit for bit.
 
         Returns
@@ -827,7 +827,7 @@ class WhereWhatNetwork(BaseEstimator):
         candidates = tuple(self._candidates(layer) for layer in self._areas())
         wiring = self._wiring()
         responses = tuple(np.zeros((n, layer.n_neurons)) for layer in self._areas()) if keep else None
-        if wiring.it_pooled:  # the float32 products of IT's cosines, over the neurons that may win (kernels.candidate_cosines32)
+        if wiring.it_pooled:  # the float32 products of IT's cosines, over the neurons that may win (recall.candidate_cosines32)
             neurons = np.flatnonzero(candidates[2])
             fields32, it32 = wiring.v1[0].astype(np.float32), (self.it_.bottom_up_[neurons].astype(np.float32), neurons)
         else:
@@ -837,9 +837,9 @@ class WhereWhatNetwork(BaseEstimator):
             args = (block, images[part], given_p[part], given_t[part], areas, candidates, wiring, fields32, it32,
                     out_p[part], out_t[part], out_v2[part])
             if not keep:
-                kernels.predict(*args)
+                recall.predict(*args)
             else:
-                kernels.respond(*args, tuple(r[part] for r in responses))
+                recall.respond(*args, tuple(r[part] for r in responses))
         return WhereWhatPrediction(np.column_stack(np.divmod(out_p, self.n_positions)), out_t, out_v2), responses
 
     def evaluate(self, images, positions, types) -> dict:
