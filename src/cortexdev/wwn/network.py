@@ -801,8 +801,10 @@ class WhereWhatNetwork(BaseEstimator):
         -------
         WhereWhatResponse with the prediction's fields and, per image, ``v2``
         (N, n_v2), ``pp`` (N, n_pp) and ``it`` (N, n_it): the mixed
-        pre-responses (Eq. 4.10) of the last iteration, and ``pm`` (N,
-        positions**2) and ``tm`` (N, n_types): those PM and TM answer from.
+        pre-responses (Eq. 4.10) of the last iteration (with IT reading V1,
+        an IT neuron that cannot win, unfired with ``exclude_unfired``, is not
+        matched: its bottom-up part reads 0), and ``pm`` (N, positions**2) and
+        ``tm`` (N, n_types): those PM and TM answer from.
         """
         prediction, responses = self._test_time(images, positions, types, keep=True)
         return WhereWhatResponse(prediction.positions, prediction.types, prediction.v2_winners, *responses)
