@@ -137,9 +137,10 @@ class WhereWhatNetwork(BaseEstimator):
         neurons), a change from the dissertation's 20 x 20: in validation on
         held-out training instances (30 epochs) Fashion-MNIST went from
         86.30 % with 400 neurons to 86.78 % with 800, 87.17 % with 1 200 and
-        88.28 % with 1 600; the paper task's five objects use 9 of them
-        either way, with the same scores (docs/benchmarks.md, "Issue 17: an
-        IT of 1 600 neurons"). At test time IT's cosines are computed for
+        88.28 % with 1 600 (the MNIST-subset folders, 160 training digits a
+        class, from 93.01 % to 92.47 %); the paper task's five objects use 9
+        of them either way, with the same scores (docs/benchmarks.md, "Issue
+        17: an IT of 1 600 neurons"). At test time IT's cosines are computed for
         the neurons that fired alone (with ``exclude_unfired``), so an IT that
         recruited few costs little. Before ``it_standardize``, more IT
         neurons did not help.
