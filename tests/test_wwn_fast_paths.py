@@ -121,7 +121,7 @@ def test_candidate_cosines_are_the_float64_cosines_of_the_chosen_neurons_and_zer
     x = rng.standard_normal(40)
     neurons = np.array([0, 3, 4, 17, 29])
     out = np.full(30, 5.0)
-    recall.candidate_cosines32((W[neurons].astype(np.float32), neurons), np.linalg.norm(W, axis=1), x, out)
+    kernels.candidate_cosines32((W[neurons].astype(np.float32), neurons), np.linalg.norm(W, axis=1), x, out)
     reference = W @ x / np.linalg.norm(W, axis=1) / np.linalg.norm(x)
     np.testing.assert_allclose(out[neurons], reference[neurons], rtol=0, atol=1e-6)
     assert np.all(np.delete(out, neurons) == 0.0)

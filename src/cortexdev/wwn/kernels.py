@@ -328,13 +328,18 @@ def attended_code(image, r, c, size, v1, window, out):
 
 
 @njit(cache=True)
-def dense_cosine32(W32, w_norm, x, out):
-    """out[i] = cos(W[i], x) for a dense x, one matrix-vector product (BLAS) with ``W32``, a float32 copy of
-    the weights W (about 1e-7 relative; half the memory read); the norms are those of W, ``w_norm``, and of ``x``."""
+def candidate_cosines32(it32, w_norm, x, out):
+    """IT's cosines to a dense x, one matrix-vector product (BLAS) in float32 (about 1e-7 relative; half the
+    memory read): ``it32`` = (W32, neurons), float32 copies of the rows ``neurons`` of the weights W, whose norms
+    are ``w_norm``. ``out[neurons[i]]`` receives their cosines and every other neuron's reads 0: in training all
+    neurons are passed; at test time those that may win (an IT neuron that never fired cannot, with
+    ``exclude_unfired``), so that the product costs what the fired neurons do."""
+    W32, neurons = it32
     dots = W32 @ x.astype(np.float32)
     x_norm = np.sqrt(np.dot(x, x))
-    for i in range(W32.shape[0]):
-        out[i] = kernels.cosine(float(dots[i]), w_norm[i], x_norm)
+    out[:] = 0.0
+    for i in range(neurons.shape[0]):
+        out[neurons[i]] = kernels.cosine(float(dots[i]), w_norm[neurons[i]], x_norm)
 
 
 @njit(cache=True)
@@ -568,8 +573,9 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
     z2 = np.zeros(npp + nit)
     pulvinar = np.zeros(n2, dtype=np.bool_)
     window, code = np.zeros((1, size, size)), np.zeros((1, it.bottom_up.shape[1]))
-    # IT's weights in float32 for its dense cosines (dense_cosine32), each row copied again after it learns.
+    # IT's weights in float32 for its cosines (candidate_cosines32, every neuron), each row copied again after it learns.
     W32 = it.bottom_up.astype(np.float32) if wiring.it_pooled else np.zeros((1, 1), dtype=np.float32)
+    it32 = (W32, np.arange(nit))
     reach = wiring.pulvinar_radius  # 1: the 3 x 3 x depth window of Eq. 5.1
     for s in range(images.shape[0]):
         now = first_sample + s
@@ -602,7 +608,7 @@ def train(images, stimuli, positions, types, first_sample, areas, wiring, traces
                     if wiring.it_standardize:  # IT adapts to the codes it sees, then reads this one standardised
                         adapt_moments(code[0], wiring.it_moments, wiring.it_seen, it.schedule)
                         standardize(code[0], wiring.it_moments)
-                    dense_cosine32(W32, it.bottom_norms, code[0], work[2].bottom)
+                    candidate_cosines32(it32, it.bottom_norms, code[0], work[2].bottom)
                     coded = p
                 premotor_step(it, code[0], cls, wiring.separate, wiring.premotor_recruit_below, wiring.it_recruit_below,
                               premotor_offsets, traces.it_crs, traces.it_class_counts, flat, yi, work[2])

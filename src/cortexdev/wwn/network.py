@@ -830,7 +830,7 @@ class WhereWhatNetwork(BaseEstimator):
         candidates = tuple(self._candidates(layer) for layer in self._areas())
         wiring = self._wiring()
         responses = tuple(np.zeros((n, layer.n_neurons)) for layer in self._areas()) if keep else None
-        if wiring.it_pooled:  # the float32 products of IT's cosines, over the neurons that may win (recall.candidate_cosines32)
+        if wiring.it_pooled:  # the float32 products of IT's cosines, over the neurons that may win (kernels.candidate_cosines32)
             neurons = np.flatnonzero(candidates[2])
             fields32, it32 = wiring.v1[0].astype(np.float32), (self.it_.bottom_up_[neurons].astype(np.float32), neurons)
         else:

@@ -3,8 +3,8 @@
 :func:`predict` and :func:`respond` run each sample's iterations (:func:`_test_sample`): no pulvinar, no
 learning, PM or TM imposed for position- or object-based attention, free viewing otherwise. With IT reading
 V1 (``it_input="pooled"``), IT's cosines to the attended window's code are computed for the neurons that may
-win alone (:func:`candidate_cosines32`), the first iteration's for a whole block in one product
-(:func:`first_it_bottom_up`), and IT's search chooses among V2's best places (:func:`search_candidates`).
+win alone (:func:`~cortexdev.wwn.kernels.candidate_cosines32`), the first iteration's for a whole block in one
+product (:func:`first_it_bottom_up`), and IT's search chooses among V2's best places (:func:`search_candidates`).
 The area steps and the V1 code are :mod:`cortexdev.wwn.kernels`'s; this module holds only their order at
 test time.
 """
@@ -18,24 +18,10 @@ from numba import njit
 
 from cortexdev.layers import kernels
 from cortexdev.pathway.pooled import code_from_map, v1_map
-from cortexdev.wwn.kernels import attended_code, compete, standardize
+from cortexdev.wwn.kernels import attended_code, candidate_cosines32, compete, standardize
 
 SEARCH_SPACING = 1
 """IT's search (:func:`search_candidates`): candidate positions lie more than this many positions apart per axis."""
-
-
-@njit(cache=True)
-def candidate_cosines32(it32, w_norm, x, out):
-    """:func:`dense_cosine32` at test time, over the neurons that may win: ``it32`` = (W32, neurons), the float32
-    copies of the rows ``neurons`` of the weights; ``out[neurons[i]]`` receives their cosines and every other
-    neuron's reads 0 (it cannot win: an IT neuron that never fired, with ``exclude_unfired``), so that the product
-    costs what the fired neurons do."""
-    W32, neurons = it32
-    dots = W32 @ x.astype(np.float32)
-    x_norm = np.sqrt(np.dot(x, x))
-    out[:] = 0.0
-    for i in range(neurons.shape[0]):
-        out[neurons[i]] = kernels.cosine(float(dots[i]), w_norm[neurons[i]], x_norm)
 
 
 @njit(cache=True, inline="always")
@@ -225,8 +211,8 @@ def best_match(cosines, candidates):
 @njit(cache=True)
 def _block_cosines(codes, it32, w_norm, rows, slots, wiring, it_bottom):
     """``it_bottom[rows[i], slots[i]]`` = IT's bottom-up cosines to ``codes[i]`` (standardised in place first, with
-    ``wiring.it_standardize``), one float32 matrix product over the neurons of ``it32`` (:func:`candidate_cosines32`);
-    the other neurons' entries are left as they are (zero)."""
+    ``wiring.it_standardize``), one float32 matrix product over the neurons of ``it32``
+    (:func:`~cortexdev.wwn.kernels.candidate_cosines32`); the other neurons' entries are left as they are (zero)."""
     if wiring.it_standardize:
         for i in range(codes.shape[0]):
             standardize(codes[i], wiring.it_moments)
@@ -254,7 +240,7 @@ def first_it_bottom_up(bottom_up, images, areas, candidates, wiring, work, field
     image's V1 map (:func:`v1_map`). The products are float32, as V2's
     batched bottom-up ones are: ``fields32`` the V1 fields, ``it32`` (W32,
     neurons) the rows of IT's bottom-up weights of the neurons that may win
-    (:func:`candidate_cosines32`; the norms stay float64's).
+    (:func:`~cortexdev.wwn.kernels.candidate_cosines32`; the norms stay float64's).
     """
     v2, it = areas[0], areas[2]
     depth, n_pos = v2.grid[2], v2.grid[1]
@@ -310,7 +296,8 @@ def _test_sample(bottom_up, image, given_position, given_type, areas, candidates
     ``first`` (K,) and ``it_first`` (K, n_it) hold IT's bottom-up cosines at
     the windows of the first iteration (:func:`first_it_bottom_up`; -1: none),
     the sample's cache starts from them; a window coded on the spot is read
-    through ``it32``, the float32 copy of the weights of IT's neurons that may win (:func:`candidate_cosines32`).
+    through ``it32``, the float32 copy of the weights of IT's neurons that may win
+    (:func:`~cortexdev.wwn.kernels.candidate_cosines32`).
     ``work`` keeps every area's pre-response of the last iteration (PM's and TM's of the final responses).
     """
     v2, pp, it, pm, tm = areas
@@ -365,6 +352,31 @@ def _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, i
 
 
 @njit(cache=True)
+def respond(bottom_up, images, given_positions, given_types, areas, candidates, wiring, fields32, it32, out_positions,
+            out_types, out_v2, responses):
+    """:func:`predict`, also keeping each sample's pre-responses: ``responses`` is (V2, PP, IT, PM, TM), (N, n)
+    each, or (0, n) each to keep none.
+
+    V2, PP and IT: the pre-responses of the last iteration (mixed, Eq. 4.10);
+    PM and TM: those the motors' answers are read from.
+    """
+    work = test_work(areas, wiring, fields32)
+    first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, it32)
+    keep = responses[0].shape[0] > 0
+    for s in range(bottom_up.shape[0]):
+        out_v2[s], out_positions[s], out_types[s] = _test_sample(
+            bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work, first[s],
+            it_first[s], it32
+        )
+        if keep:
+            responses[0][s] = work.v2_pre
+            responses[1][s] = work.pp_pre
+            responses[2][s] = work.it_pre
+            responses[3][s] = work.pm_pre
+            responses[4][s] = work.tm_pre
+
+
+@njit(cache=True)
 def predict(bottom_up, images, given_positions, given_types, areas, candidates, wiring, fields32, it32, out_positions,
             out_types, out_v2):
     """Test-time iterations (no pulvinar, no learning) from the V2-L4 pre-responses ``bottom_up`` of raw ``images``.
@@ -373,34 +385,11 @@ def predict(bottom_up, images, given_positions, given_types, areas, candidates, 
     ``given_types[s] >= 0`` imposes TM (object-based attention); -1 is free viewing.
     ``candidates`` holds, per area, the neurons that may win. With IT reading
     V1, ``fields32`` is a float32 copy of the V1 fields and ``it32`` (W32, neurons) one of the bottom-up weights
-    of IT's neurons that may win, and their indices (:func:`candidate_cosines32`); otherwise they are unused.
+    of IT's neurons that may win, and their indices (:func:`~cortexdev.wwn.kernels.candidate_cosines32`);
+    otherwise they are unused. :func:`respond` with no pre-responses kept.
     """
-    work = test_work(areas, wiring, fields32)
-    first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, it32)
-    for s in range(bottom_up.shape[0]):
-        out_v2[s], out_positions[s], out_types[s] = _test_sample(
-            bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work, first[s],
-            it_first[s], it32
-        )
-
-
-@njit(cache=True)
-def respond(bottom_up, images, given_positions, given_types, areas, candidates, wiring, fields32, it32, out_positions,
-            out_types, out_v2, responses):
-    """:func:`predict`, also keeping each sample's pre-responses: ``responses`` is (V2, PP, IT, PM, TM), (N, n) each.
-
-    V2, PP and IT: the pre-responses of the last iteration (mixed, Eq. 4.10);
-    PM and TM: those the motors' answers are read from.
-    """
-    work = test_work(areas, wiring, fields32)
-    first, it_first = _first_codes(bottom_up, images, areas, candidates, wiring, work, fields32, it32)
-    for s in range(bottom_up.shape[0]):
-        out_v2[s], out_positions[s], out_types[s] = _test_sample(
-            bottom_up[s], images[s], given_positions[s], given_types[s], areas, candidates, wiring, work, first[s],
-            it_first[s], it32
-        )
-        responses[0][s] = work.v2_pre
-        responses[1][s] = work.pp_pre
-        responses[2][s] = work.it_pre
-        responses[3][s] = work.pm_pre
-        responses[4][s] = work.tm_pre
+    v2, pp, it, pm, tm = areas
+    none = (np.zeros((0, v2.bottom_up.shape[0])), np.zeros((0, pp.bottom_up.shape[0])), np.zeros((0, it.bottom_up.shape[0])),
+            np.zeros((0, pm.bottom_up.shape[0])), np.zeros((0, tm.bottom_up.shape[0])))
+    respond(bottom_up, images, given_positions, given_types, areas, candidates, wiring, fields32, it32, out_positions,
+            out_types, out_v2, none)
