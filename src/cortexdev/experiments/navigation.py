@@ -61,7 +61,7 @@ from cortexdev.experiments.protocol import seconds_per_sample
 from cortexdev.experiments.summary import Progress, no_progress
 from cortexdev.experiments.sweep import run_tasks
 from cortexdev.navigation import convergence
-from cortexdev.navigation.agent import ATTEND_NEIGHBORS, BOUNDARY_TYPES, COVERT_EPOCHS, NavigationAgent
+from cortexdev.navigation.agent import ATTEND_NEIGHBORS, BOUNDARY_TYPES, COVERT_EPOCHS, HEADING_NEIGHBORS, NavigationAgent
 from cortexdev.navigation.road import boundary_types
 
 __all__ = ["Config", "DISSERTATION", "PROTOCOLS", "LITERAL", "Result", "closed_loop", "drive_track", "run", "run_seeds",
@@ -108,7 +108,7 @@ class Config:
     """Passes of the covert level over the training tracks (1: each frame once)."""
     heading_tolerance: float = 0.01
     """Radians: the teacher imposes the heading when the retrieved one is further off (step 10)."""
-    heading_neighbors: int = 1
+    heading_neighbors: int = HEADING_NEIGHBORS
     """Nearest prototypes the heading tree averages (1: the dissertation's nearest one)."""
     attend_neighbors: int = ATTEND_NEIGHBORS
     """Nearest states whose boundary types the heading tree reads, averaged (1: the nearest state's)."""

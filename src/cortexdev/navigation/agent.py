@@ -75,7 +75,7 @@ from cortexdev.navigation.road import (
 )
 from cortexdev.tree import IHDRRegressor, LBIHDRClassifier, LBIHDRRegressor
 
-__all__ = ["ATTEND_NEIGHBORS", "BOUNDARY_TYPES", "COVERT_EPOCHS", "HEADING_TREES", "MAX_COVERT_EPOCHS", "MERGE_REPEATS", "NavigationAgent",
+__all__ = ["ATTEND_NEIGHBORS", "BOUNDARY_TYPES", "COVERT_EPOCHS", "HEADING_NEIGHBORS", "HEADING_TREES", "MAX_COVERT_EPOCHS", "MERGE_REPEATS", "NavigationAgent",
            "PATH_SCALE", "attended_locations", "road_vector"]
 
 HEADING_TREES = {"lbihdr": LBIHDRRegressor, "ihdr": IHDRRegressor}
@@ -86,6 +86,9 @@ BOUNDARY_TYPES = 10
 """Default boundary types per window (the dissertation: 5; chosen with ATTEND_NEIGHBORS)."""
 COVERT_EPOCHS = 5
 """Default passes of :meth:`NavigationAgent.partial_fit` through the covert level (chosen with ATTEND_NEIGHBORS)."""
+HEADING_NEIGHBORS = 5
+"""Default nearest heading prototypes averaged (the dissertation: 1; chosen in closed loop on validation seeds:
+docs/design-notes.md#heading_neighbors)."""
 MAX_COVERT_EPOCHS = 1000
 """Largest ``covert_epochs`` (more only makes a call slower)."""
 MERGE_REPEATS = 1e-3
@@ -147,9 +150,12 @@ class NavigationAgent(BaseEstimator):
     heading_tolerance : float, default 0.01
         Radians (about 0.57°): a retrieved heading further than this from the
         teacher's is wrong, and the teacher imposes his (step 10).
-    heading_neighbors : int, default 1
+    heading_neighbors : int, default ``HEADING_NEIGHBORS`` (5)
         The heading tree answers with the mean heading of this many nearest
         prototypes; 1 is the dissertation's retrieval of the nearest one.
+        Driving, one prototype's wrong heading at a bend's entry can spin
+        the car; the mean of five spun it off the road less often
+        (docs/design-notes.md#heading_neighbors).
     attend_neighbors : int, default ``ATTEND_NEIGHBORS`` (40)
         The attended location of a window that the heading tree reads: the
         mean of the largest-Q boundary types of this many nearest states
@@ -191,7 +197,7 @@ class NavigationAgent(BaseEstimator):
 
     def __init__(self, n_types=BOUNDARY_TYPES, n_neighbors=5, merge_threshold=MERGE_REPEATS,
                  covert_epochs=COVERT_EPOCHS, heading_tree="lbihdr", heading_merge_threshold=0.0,
-                 heading_tolerance=0.01, heading_neighbors=1, attend_neighbors=ATTEND_NEIGHBORS, capacity=200,
+                 heading_tolerance=0.01, heading_neighbors=HEADING_NEIGHBORS, attend_neighbors=ATTEND_NEIGHBORS, capacity=200,
                  n_clusters=6, discount=0.1, temperature=None, random_state=None):
         self.n_types = n_types
         self.n_neighbors = n_neighbors
