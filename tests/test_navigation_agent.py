@@ -1,4 +1,5 @@
 import json
+from copy import deepcopy
 
 import numpy as np
 import pytest
@@ -13,7 +14,9 @@ from typer.testing import CliRunner  # noqa: E402
 from cortexdev import io  # noqa: E402
 from cortexdev.cli import app  # noqa: E402
 from cortexdev.experiments import navigation as experiment  # noqa: E402
-from cortexdev.navigation.agent import BOUNDARY_TYPES, COVERT_EPOCHS, NavigationAgent, road_vector  # noqa: E402
+from cortexdev.navigation.agent import (  # noqa: E402
+    BOUNDARY_TYPES, COVERT_EPOCHS, HEADING_NEIGHBORS, NavigationAgent, road_vector,
+)
 from cortexdev.navigation.agent import _window_inputs as agent_windows  # noqa: E402
 from cortexdev.navigation.collect import Config, collect, load_recording  # noqa: E402
 from cortexdev.navigation.road import boundary_types  # noqa: E402
@@ -227,12 +230,15 @@ def test_cli_table_and_drive_end_to_end(tmp_path):
 
 
 def test_heading_neighbors_reach_the_heading_tree(tracks):
-    """heading_neighbors = k: the agent's heading is its heading tree's k-nearest-prototype answer."""
+    """heading_neighbors = k: the agent's heading is its heading tree's k-nearest-prototype answer (default 5)."""
     train, test = tracks
-    agent = _fit(train, heading_neighbors=3)
-    assert agent.heading_.n_neighbors == 3
-    x = road_vector(agent.locate(test["view"][:20]), test["path"][:20])
-    np.testing.assert_allclose(agent.heading_.predict(x), agent.predict(test["view"][:20], test["path"][:20]))
+    for k, agent in ((3, _fit(train, heading_neighbors=3)), (HEADING_NEIGHBORS, _fit(train))):
+        assert agent.heading_.n_neighbors == k
+        x = road_vector(agent.locate(test["view"][:20]), test["path"][:20])
+        np.testing.assert_allclose(agent.heading_.predict(x), agent.predict(test["view"][:20], test["path"][:20]))
+    # The default averages: its answers are not the nearest prototype's.
+    nearest = deepcopy(agent.heading_).set_params(n_neighbors=1).predict(x)
+    assert HEADING_NEIGHBORS == 5 and not np.allclose(nearest, agent.heading_.predict(x))
     with pytest.raises(ValueError, match="heading_neighbors"):
         _fit(train, heading_neighbors=0)
 
