@@ -45,6 +45,8 @@ CASES = [
     (["suite", "--datasets", "cifar"], "--datasets"),
     (["suite", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
     (["wwn", "--epochs", "0"], "--epochs"),  # click's own range check
+    (["wwn", "--it-grid", "forty"], "--it-grid"),
+    (["wwn-validate", "--it-grid", "0x20"], "--it-grid"),
     (["navigation", "table", "--tracks", "-1"], "--tracks"),
     (["demo", "--no-such-option"], "--no-such-option"),
     (["navigation", "collect", "--out", "{tmp}/a_file"], "--out"),
@@ -72,3 +74,15 @@ def test_bad_option_exits_2_with_one_line_before_any_work(places, args, option):
     lines = [line for line in result.output.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith(f"Error: {option}: "), result.output
     assert not (places / "runs").exists()
+
+
+def test_it_grid_reaches_the_network():
+    from cortexdev.cli import _network_params
+    from cortexdev.wwn import WhereWhatNetwork
+
+    for text in ("20x20", "20X20", " 20 , 20 "):
+        params = _network_params(None, None, None, None, None, it_grid=text)
+        assert params == {"it_grid": (20, 20)}
+    assert _network_params(None, None, None, None, None) == {}
+    net = WhereWhatNetwork(n_types=5, **_network_params(None, None, None, None, None, it_grid="3x4"))
+    assert net.it_grid == (3, 4)

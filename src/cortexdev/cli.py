@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import sys
 import tempfile
 from contextlib import contextmanager
@@ -230,6 +231,10 @@ _IT_STANDARDIZE = typer.Option(
 )
 _INSTANCES = typer.Option(None, min=1, max=6000, help="With --objects fashion-mnist: training instances per class, "
                                                         "at most the 6 000 of its training split (default: all).")
+_IT_GRID = typer.Option(
+    None, help="The network's it_grid, IT's neurons as ROWSxCOLUMNS (20x20: the dissertation's; default: the network's "
+               "default).",
+)
 _IT_K = typer.Option(None, min=1, help="The network's it_k (1: top-1 IT at test time; default: the network's default).")
 _IT_RECRUIT_BELOW = typer.Option(
     None, min=0.0, max=1.0, help="The network's it_recruit_below (0: off; default: the network's default).",
@@ -301,6 +306,7 @@ def wwn(
     it_search_below: float = _IT_SEARCH_BELOW,
     it_search_v2_weight: float = _IT_SEARCH_V2_WEIGHT,
     it_standardize: bool = _IT_STANDARDIZE,
+    it_grid: str = _IT_GRID,
     seed: int = typer.Option(0, help="Random seed."),
     seeds: str = typer.Option(
         "", help="Comma-separated seeds (e.g. 0,1,2), in place of --seed: the job once per seed, as sweep tasks; "
@@ -320,7 +326,7 @@ def wwn(
     _check_objects(objects)
     network = _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
                               it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius,
-                              it_search, it_search_below, it_standardize, it_search_v2_weight)
+                              it_search, it_search_below, it_standardize, it_search_v2_weight, it_grid)
     config = Config(epochs=epochs, objects=objects, masks=masks, seed=seed, baseline=baseline, nearest=nearest,
                     network=network, **_given(instances=instances, test_instances=test_instances))
     _run_wwn(config, out, variant_epochs=variants, seeds=chosen, workers=workers, scheduler=scheduler)
@@ -329,7 +335,7 @@ def wwn(
 def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
                     it_input=None, it_k=None, it_recruit_below=None, v2_shared=None, pulvinar_radius=None,
                     it_search=None, it_search_below=None, it_standardize=None,
-                    it_search_v2_weight=None) -> dict:
+                    it_search_v2_weight=None, it_grid=None) -> dict:
     """The WhereWhatNetwork parameters given on the command line (None: the network's default)."""
     from cortexdev.wwn.network import IT_INPUTS
 
@@ -340,9 +346,17 @@ def _network_params(surround_sigma, recruit_below, premotor_recruit_below, type_
         "type_gate": type_gate, "pp_feedback_gain": pp_feedback_gain, "it_input": it_input, "it_k": it_k,
         "it_recruit_below": it_recruit_below, "v2_shared": v2_shared, "pulvinar_radius": pulvinar_radius,
         "it_search": it_search, "it_search_below": it_search_below, "it_standardize": it_standardize,
-        "it_search_v2_weight": it_search_v2_weight,
+        "it_search_v2_weight": it_search_v2_weight, "it_grid": None if it_grid is None else _grid("--it-grid", it_grid),
     }
     return _given(**given)
+
+
+def _grid(option: str, text: str) -> tuple[int, int]:
+    """A grid given as ROWSxCOLUMNS (``20x20``; ``20,20`` too) as two positive ints, or a usage error."""
+    match = re.fullmatch(r"\s*(\d+)\s*[xX,]\s*(\d+)\s*", text)
+    if match is None or min(int(match[1]), int(match[2])) < 1:
+        _fail(option, f"expected ROWSxCOLUMNS of two positive integers, e.g. 20x20, got {text!r}")
+    return int(match[1]), int(match[2])
 
 
 def _given(**values) -> dict:
@@ -367,6 +381,7 @@ def wwn_validate(
     it_search_below: float = _IT_SEARCH_BELOW,
     it_search_v2_weight: float = _IT_SEARCH_V2_WEIGHT,
     it_standardize: bool = _IT_STANDARDIZE,
+    it_grid: str = _IT_GRID,
     objects: str = typer.Option("paper", help="'paper', 'fashion-mnist' (its training instances) or a folder of "
                                               "object images (as for `cortexdev wwn`)."),
     instances: int = _INSTANCES,
@@ -386,7 +401,7 @@ def wwn_validate(
     config = Config(epochs=epochs, objects=objects, seed=seed, **_given(instances=instances),
                     network=_network_params(surround_sigma, recruit_below, premotor_recruit_below, type_gate, pp_feedback_gain,
                                             it_input, it_k, it_recruit_below, v2_shared, pulvinar_radius,
-                                            it_search, it_search_below, it_standardize, it_search_v2_weight))
+                                            it_search, it_search_below, it_standardize, it_search_v2_weight, it_grid))
     chosen = None if photographs is None else [name.strip() for name in photographs.split(",") if name.strip()]
     if chosen is not None:
         from cortexdev.data import natural_image_names
