@@ -77,7 +77,7 @@ def test_bad_option_exits_2_with_one_line_before_any_work(places, args, option):
 
 
 def test_it_grid_reaches_the_network():
-    from cortexdev.cli import _network_params
+    from cortexdev.cli.wwn import _network_params
     from cortexdev.wwn import WhereWhatNetwork
 
     for text in ("20x20", "20X20", " 20 , 20 "):

@@ -1,0 +1,5 @@
+"""``python -m cortexdev.cli``: the ``cortexdev`` command."""
+
+from cortexdev.cli import app
+
+app()
