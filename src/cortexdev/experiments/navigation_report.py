@@ -153,9 +153,11 @@ def report(m: dict) -> str:
             f"heading-tree inputs closer than {c['heading_merge_threshold']} (step 8), and answers with the mean heading of the heading tree's {c['heading_neighbors']} nearest prototype(s). "
             "The rows \"..., literal\" are the dissertation's agent on the same frames: five types, one covert epoch, the middle "
             "of the nearest state's range, every frame a heading prototype, the nearest prototype's heading. "
-            "The defaults were chosen on other recordings (seed 1, two folds of six tracks with no turn-round, "
+            "The covert defaults were chosen on other recordings (seed 1, two folds of six tracks with no turn-round, "
             "four trained and two held out, and 1 frame in 6), by LBIHDR's mean disjoint error: see "
-            "`docs/benchmarks.md`.",
+            "`docs/benchmarks.md`. The heading tree's 5 nearest prototypes were chosen driving, on the unseen tracks "
+            "of validation seeds (`docs/design-notes.md#heading_neighbors`); on 1 frame in 6, where a held-out frame's "
+            "neighbours in time are in the tree, the nearest prototype alone is closer.",
             "",
             "The rows \"linear (ridge) on ... road vector\" fit a ridge regression to exactly what the heading "
             "trees read (a covert level's six attended locations and the path): set beside the tree rows of the same "
