@@ -46,6 +46,7 @@ CASES = [
     (["suite", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
     (["wwn", "--epochs", "0"], "--epochs"),  # click's own range check
     (["wwn", "--it-grid", "forty"], "--it-grid"),
+    (["navigation", "drive", "--teach-take-over", "0"], "--teach-take-over"),
     (["wwn-validate", "--it-grid", "0x20"], "--it-grid"),
     (["navigation", "table", "--tracks", "-1"], "--tracks"),
     (["demo", "--no-such-option"], "--no-such-option"),

@@ -94,7 +94,35 @@ def test_beta_one_is_the_teacher_driving_and_beta_zero_the_agent():
     assert drive["agent_steps"] == 0 and {key: drive[key] for key in teacher} == teacher
     _, _, _, teaching = _teach(replace(config, teach_beta=0.0))
     drive = teaching["rounds"][0]["drives"][0]
-    assert drive["agent_steps"] == drive["steps"] == 6
+    assert drive["agent_steps"] == drive["steps"] == 6 and drive["taken_over"] == 0
+
+
+def test_the_teacher_takes_the_wheel_off_the_road():
+    """A teaching step off the road (beyond teach_take_over road half-widths, or turned more than 90 degrees from
+    the heading) is the teacher's, whatever the draw; on the road the draw decides."""
+    from gymnasium.envs.box2d.car_racing import TRACK_WIDTH
+
+    class Fixed:
+        def predict(self, views, paths):
+            return np.full(len(views), 0.25)
+
+    observation = {"view": np.zeros((80, 160, 3), np.uint8), "path": np.zeros((10, 2))}
+    cases = [  # (drawn, lateral offset, teacher heading) -> heading steered, taken by the teacher
+        ((False, 0.0, 0.1), (0.25, False)),
+        ((False, 1.4 * TRACK_WIDTH, 0.1), (0.25, False)),
+        ((False, -1.6 * TRACK_WIDTH, 0.1), (0.1, True)),
+        ((False, 0.0, 2.0), (2.0, True)),
+        ((True, 0.0, 0.1), (0.1, True)),
+    ]
+    taken = []
+    draws = iter([drawn for (drawn, _, _), _ in cases])
+    for (_, offset, heading), (steered, _) in cases:
+        truth = {"lateral_offset": offset, "heading": heading}
+        assert navigation._teaching_heading(Fixed(), draws, 1.5, taken, observation, truth) == pytest.approx(steered)
+    assert taken == [by_teacher for _, (_, by_teacher) in cases]
+    for bad in (0.0, -1.0, True, "1.5", float("nan")):
+        with pytest.raises(ValueError, match="teach_take_over"):
+            navigation._check_teaching(replace(TINY, teach_take_over=bad), on_cluster=False)
 
 
 def _closed_loop_written_out(agent, track_seeds, config):

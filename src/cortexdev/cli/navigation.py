@@ -160,6 +160,10 @@ def navigation_drive(
     teach_steps: int = typer.Option(1000, min=1, help="Step limit of each teaching drive."),
     teach_beta: float = typer.Option(
         0.5, min=0.0, max=1.0, help="The teacher's heading steers a step of round i with probability beta^i (0: the agent always)."),
+    teach_take_over: float = typer.Option(
+        1.5, help="The teacher also steers wherever the car is more than this many road "
+                                          "half-widths from the centreline or turned more than 90 degrees from its "
+                                          "heading (inf: never)."),
     teach_heading: str = typer.Option(
         "aggregate", help="How the heading tree learns a round: aggregate (a new tree on every frame so far, through "
                           "the covert level as it now is; chosen on seed 5) or incremental (the round's frames, partial_fit)."),
@@ -184,13 +188,16 @@ def navigation_drive(
     if teach_heading not in ("incremental", "aggregate"):
         _fail("--teach-heading", f"expected incremental or aggregate, got {teach_heading!r}")
     _check_speed_control(speed_control)
+    if not teach_take_over > 0:
+        _fail("--teach-take-over", f"expected a number > 0 (road half-widths; inf: never), got {teach_take_over!r}")
     if teach_rounds and not chosen and (workers is not None or scheduler is not None):
         _fail("--teach-rounds", "teaching rounds run in one process (each round's agent drives the next); "
                                 "drop --workers/--scheduler, or give --seeds to run one task per seed")
     _check_out(out)
     config = Config(n_tracks=tracks, n_steps=steps, seed=seed, table=False, n_drive_tracks=drive_tracks,
                     drive_steps=drive_steps, speed_control=speed_control, cnn=cnn, teach_rounds=teach_rounds, teach_tracks=teach_tracks,
-                    teach_steps=teach_steps, teach_beta=teach_beta, teach_heading=teach_heading,
+                    teach_steps=teach_steps, teach_beta=teach_beta, teach_take_over=teach_take_over,
+                    teach_heading=teach_heading,
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
                                      heading_neighbors, literal))
     _run_navigation(config, out, chosen, workers=workers, scheduler=scheduler)

@@ -138,6 +138,12 @@ class Config:
     teach_beta: float = 0.5
     """In teaching round i = 1, 2, ... the teacher's heading steers a step with probability ``teach_beta ** i``,
     the agent's otherwise (the recording is round 0, the teacher alone); 0: the agent always steers."""
+    teach_take_over: float = 1.5
+    """In a teaching drive the teacher also steers every step where the car is more than this many road
+    half-widths (CarRacing's ``TRACK_WIDTH``) from the centreline, or points more than 90 degrees from its
+    heading: off the road the agent cannot find the road again, and a drive lost there (a seed-10 round: 854
+    agent steps, 31 % of the tiles) filled the aggregate with frames that took the peers refitted on it
+    below 0; ``inf``: the agent steers wherever the draw says (as before 18 December 2026)."""
     teach_heading: str = "aggregate"
     """How the heading tree learns a teaching round: ``"incremental"``, the round's frames after the others
     (``partial_fit``); ``"aggregate"``, a new heading tree on every frame so far (recording and rounds), read
@@ -376,10 +382,19 @@ def teaching_tracks(config: Config) -> list[list[int]]:
     return [[int(child.generate_state(1)[0]) for child in children] for children in _teaching_children(config)]
 
 
-def _teaching_heading(agent, teacher_steers, observation: dict, truth: dict) -> float:
+def _teaching_heading(agent, teacher_steers, take_over: float, taken: list, observation: dict, truth: dict) -> float:
     """A teaching step's heading: the teacher's where the next of ``teacher_steers`` (an iterator of bools) is
-    True, the agent's otherwise."""
-    return float(truth["heading"]) if next(teacher_steers) else _predicted_heading(agent, observation, truth)
+    True or the car is off the road (:attr:`Config.teach_take_over`; each such step appends True to ``taken``),
+    the agent's otherwise."""
+    from gymnasium.envs.box2d.car_racing import TRACK_WIDTH
+
+    drawn = next(teacher_steers)
+    off_road = abs(float(truth["lateral_offset"])) > take_over * TRACK_WIDTH or abs(float(truth["heading"])) > np.pi / 2
+    if drawn or off_road:
+        taken.append(True)
+        return float(truth["heading"])
+    taken.append(False)
+    return _predicted_heading(agent, observation, truth)
 
 
 def _relearn_heading(agent: NavigationAgent, tracks: list[dict]) -> None:
@@ -437,10 +452,14 @@ def teach(agents: dict[str, NavigationAgent], tracks: list[dict], config: Config
             drives, driven = [], []
             for child in children:
                 teacher_steers = np.random.default_rng(child).random(config.teach_steps) < beta
-                heading = functools.partial(_teaching_heading, agent, iter(teacher_steers))
+                taken: list[bool] = []
+                heading = functools.partial(_teaching_heading, agent, iter(teacher_steers), config.teach_take_over,
+                                            taken)
                 track = {key: [] for key in ("view", "path", "edge_x", "heading")}
                 drive = _drive(env, int(child.generate_state(1)[0]), heading, config, track)
-                drives.append({**drive, "agent_steps": int(np.count_nonzero(~teacher_steers[:drive["steps"]]))})
+                taken_over = int(np.count_nonzero(np.array(taken) & ~teacher_steers[:len(taken)]))
+                drives.append({**drive, "agent_steps": len(taken) - int(np.count_nonzero(taken)),
+                               "taken_over": taken_over})
                 driven.append({key: np.asarray(value, dtype=np.uint8 if key == "view" else np.float32)
                                for key, value in track.items()})
             frames += driven
@@ -581,6 +600,9 @@ def _check_teaching(config: Config, on_cluster: bool) -> None:
             raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
     if isinstance(config.teach_beta, bool) or not isinstance(config.teach_beta, (int, float)) or not 0 <= config.teach_beta <= 1:
         raise ValueError(f"teach_beta must be a number in [0, 1], got {config.teach_beta!r}")
+    take_over = config.teach_take_over
+    if isinstance(take_over, bool) or not isinstance(take_over, (int, float)) or not take_over > 0:
+        raise ValueError(f"teach_take_over must be a number > 0 (road half-widths; inf: never), got {take_over!r}")
     if config.teach_heading not in ("incremental", "aggregate"):
         raise ValueError(f"teach_heading must be 'incremental' or 'aggregate', got {config.teach_heading!r}")
     if config.speed_control not in SPEED_CONTROLS:
