@@ -141,9 +141,10 @@ class Config:
     teach_take_over: float = 1.5
     """In a teaching drive the teacher also steers every step where the car is more than this many road
     half-widths (CarRacing's ``TRACK_WIDTH``) from the centreline, or points more than 90 degrees from its
-    heading: off the road the agent cannot find the road again, and a drive lost there (a seed-10 round: 854
-    agent steps, 31 % of the tiles) filled the aggregate with frames that took the peers refitted on it
-    below 0; ``inf``: the agent steers wherever the draw says (as before 18 December 2026)."""
+    heading: off the road the agent cannot find the road again (a seed-10 round was lost there: 854 agent
+    steps, 31 % of the tiles). The steps it takes over stay in the round's frames, labels beyond 90 degrees
+    included, which still harm the learners (docs/benchmarks.md); ``inf``: the agent steers wherever the
+    draw says (as before 18 December 2026)."""
     teach_heading: str = "aggregate"
     """How the heading tree learns a teaching round: ``"incremental"``, the round's frames after the others
     (``partial_fit``); ``"aggregate"``, a new heading tree on every frame so far (recording and rounds), read
