@@ -47,6 +47,7 @@ CASES = [
     (["wwn", "--epochs", "0"], "--epochs"),  # click's own range check
     (["wwn", "--it-grid", "forty"], "--it-grid"),
     (["navigation", "drive", "--teach-take-over", "0"], "--teach-take-over"),
+    (["navigation", "drive", "--teach-off-road", "skip"], "--teach-off-road"),
     (["wwn-validate", "--it-grid", "0x20"], "--it-grid"),
     (["navigation", "table", "--tracks", "-1"], "--tracks"),
     (["demo", "--no-such-option"], "--no-such-option"),

@@ -107,22 +107,64 @@ def test_the_teacher_takes_the_wheel_off_the_road():
             return np.full(len(views), 0.25)
 
     observation = {"view": np.zeros((80, 160, 3), np.uint8), "path": np.zeros((10, 2))}
-    cases = [  # (drawn, lateral offset, teacher heading) -> heading steered, taken by the teacher
+    cases = [  # (drawn, lateral offset, teacher heading) -> heading steered, off the road
         ((False, 0.0, 0.1), (0.25, False)),
         ((False, 1.4 * TRACK_WIDTH, 0.1), (0.25, False)),
         ((False, -1.6 * TRACK_WIDTH, 0.1), (0.1, True)),
         ((False, 0.0, 2.0), (2.0, True)),
-        ((True, 0.0, 0.1), (0.1, True)),
+        ((True, 0.0, 0.1), (0.1, False)),
+        ((True, 1.6 * TRACK_WIDTH, -0.3), (-0.3, True)),
     ]
-    taken = []
+    off_road = []
     draws = iter([drawn for (drawn, _, _), _ in cases])
     for (_, offset, heading), (steered, _) in cases:
         truth = {"lateral_offset": offset, "heading": heading}
-        assert navigation._teaching_heading(Fixed(), draws, 1.5, taken, observation, truth) == pytest.approx(steered)
-    assert taken == [by_teacher for _, (_, by_teacher) in cases]
+        assert navigation._teaching_heading(Fixed(), draws, 1.5, off_road, observation, truth) == pytest.approx(steered)
+    assert off_road == [off for _, (_, off) in cases]
     for bad in (0.0, -1.0, True, "1.5", float("nan")):
         with pytest.raises(ValueError, match="teach_take_over"):
             navigation._check_teaching(replace(TINY, teach_take_over=bad), on_cluster=False)
+    for bad in ("skip", None, True):
+        with pytest.raises(ValueError, match="teach_off_road"):
+            navigation._check_teaching(replace(TINY, teach_off_road=bad), on_cluster=False)
+
+
+def test_runs_are_the_stretches_of_kept_steps():
+    assert navigation._runs(np.array([], bool)) == []
+    assert navigation._runs(np.array([True, True, False, True, False, False, True])) == [(0, 2), (3, 4), (6, 7)]
+    assert navigation._runs(np.array([False, False])) == [] and navigation._runs(np.ones(3, bool)) == [(0, 3)]
+
+
+def test_off_road_steps_are_dropped_from_the_round_and_kept_on_request(monkeypatch):
+    """With teach_off_road="drop" a round's frames are its drive's on-road states, each run of them a track, in
+    order; "keep" labels every state. A take-over at 0.05 road half-widths calls many states off the road."""
+    masks = []
+
+    def recording(agent, draws, take_over, off_road, observation, truth):
+        if not off_road:
+            masks.append(off_road)
+        return teaching_heading(agent, draws, take_over, off_road, observation, truth)
+
+    teaching_heading = navigation._teaching_heading
+    monkeypatch.setattr(navigation, "_teaching_heading", recording)
+    config = replace(TINY, teach_rounds=1, teach_tracks=1, teach_steps=40, teach_beta=0.0, teach_take_over=0.05,
+                     teach_heading="incremental")
+    _, _, (every,), teaching = _teach(replace(config, teach_off_road="keep"))
+    (drive,) = teaching["rounds"][0]["drives"]
+    assert drive["steps"] == len(every["heading"]) == teaching["rounds"][0]["frames"] == 40 and drive["dropped"] == 0
+    off = np.array(masks.pop(), dtype=bool)
+    assert len(off) == 40 and drive["off_road"] == off.sum() and 0 < off.sum() < 40
+    _, _, dropped, teaching = _teach(config)
+    (same,) = teaching["rounds"][0]["drives"]
+    # The same drive (labels do not steer it); its off-road steps are left out, each on-road run is a track.
+    np.testing.assert_array_equal(np.array(masks.pop(), dtype=bool), off)
+    assert {key: same[key] for key in ("reward", "steps", "off_road", "taken_over", "agent_steps")} == \
+        {key: drive[key] for key in ("reward", "steps", "off_road", "taken_over", "agent_steps")}
+    assert same["dropped"] == off.sum() and drive["taken_over"] == off.sum() and drive["agent_steps"] == 40 - off.sum()
+    assert [len(track["heading"]) for track in dropped] == [stop - start for start, stop in navigation._runs(~off)]
+    for key in ("view", "path", "edge_x", "heading"):
+        np.testing.assert_array_equal(np.concatenate([track[key] for track in dropped]), every[key][~off])
+    assert teaching["rounds"][0]["frames"] == teaching["curve"][-1]["teaching_frames"] == 40 - off.sum()
 
 
 def _closed_loop_written_out(agent, track_seeds, config):

@@ -164,6 +164,9 @@ def navigation_drive(
         1.5, help="The teacher also steers wherever the car is more than this many road "
                                           "half-widths from the centreline or turned more than 90 degrees from its "
                                           "heading (inf: never)."),
+    teach_off_road: str = typer.Option(
+        "drop", help="What becomes of a teaching drive's off-road steps (as --teach-take-over says): drop (left out "
+                     "of every learner's frames) or keep (learned like the others)."),
     teach_heading: str = typer.Option(
         "aggregate", help="How the heading tree learns a round: aggregate (a new tree on every frame so far, through "
                           "the covert level as it now is; chosen on seed 5) or incremental (the round's frames, partial_fit)."),
@@ -188,6 +191,8 @@ def navigation_drive(
     if teach_heading not in ("incremental", "aggregate"):
         _fail("--teach-heading", f"expected incremental or aggregate, got {teach_heading!r}")
     _check_speed_control(speed_control)
+    if teach_off_road not in ("drop", "keep"):
+        _fail("--teach-off-road", f"expected drop or keep, got {teach_off_road!r}")
     if not teach_take_over > 0:
         _fail("--teach-take-over", f"expected a number > 0 (road half-widths; inf: never), got {teach_take_over!r}")
     if teach_rounds and not chosen and (workers is not None or scheduler is not None):
@@ -197,7 +202,7 @@ def navigation_drive(
     config = Config(n_tracks=tracks, n_steps=steps, seed=seed, table=False, n_drive_tracks=drive_tracks,
                     drive_steps=drive_steps, speed_control=speed_control, cnn=cnn, teach_rounds=teach_rounds, teach_tracks=teach_tracks,
                     teach_steps=teach_steps, teach_beta=teach_beta, teach_take_over=teach_take_over,
-                    teach_heading=teach_heading,
+                    teach_off_road=teach_off_road, teach_heading=teach_heading,
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
                                      heading_neighbors, literal))
     _run_navigation(config, out, chosen, workers=workers, scheduler=scheduler)

@@ -142,9 +142,15 @@ class Config:
     """In a teaching drive the teacher also steers every step where the car is more than this many road
     half-widths (CarRacing's ``TRACK_WIDTH``) from the centreline, or points more than 90 degrees from its
     heading: off the road the agent cannot find the road again (a seed-10 round was lost there: 854 agent
-    steps, 31 % of the tiles). The steps it takes over stay in the round's frames, labels beyond 90 degrees
-    included, which still harm the learners (docs/benchmarks.md); ``inf``: the agent steers wherever the
-    draw says (as before 18 December 2026)."""
+    steps, 31 % of the tiles). Whether those steps stay in the round's frames is :attr:`teach_off_road`;
+    ``inf``: the agent steers wherever the draw says (as before 18 December 2026)."""
+    teach_off_road: str = "drop"
+    """What becomes of a teaching drive's off-road steps (those :attr:`teach_take_over` calls off the road,
+    whoever steered them): ``"drop"``, left out of the round's frames, so no learner (the agent, ridge, the
+    CNN) is taught them; ``"keep"``, labelled and learned like the others (as before 18 December 2026). Off
+    the road the view holds little road and the teacher's heading can pass 90 degrees and wrap round 180
+    (a seed-10 round: 95 labels beyond 90 degrees, up to 177.7; the recording none), labels that every
+    learner fitted at the cost of the rest (docs/benchmarks.md)."""
     teach_heading: str = "aggregate"
     """How the heading tree learns a teaching round: ``"incremental"``, the round's frames after the others
     (``partial_fit``); ``"aggregate"``, a new heading tree on every frame so far (recording and rounds), read
@@ -383,19 +389,25 @@ def teaching_tracks(config: Config) -> list[list[int]]:
     return [[int(child.generate_state(1)[0]) for child in children] for children in _teaching_children(config)]
 
 
-def _teaching_heading(agent, teacher_steers, take_over: float, taken: list, observation: dict, truth: dict) -> float:
+def _teaching_heading(agent, teacher_steers, take_over: float, off_road: list, observation: dict,
+                      truth: dict) -> float:
     """A teaching step's heading: the teacher's where the next of ``teacher_steers`` (an iterator of bools) is
-    True or the car is off the road (:attr:`Config.teach_take_over`; each such step appends True to ``taken``),
-    the agent's otherwise."""
+    True or the car is off the road (:attr:`Config.teach_take_over`), the agent's otherwise. Each step appends
+    to ``off_road`` whether the car was off the road."""
     from gymnasium.envs.box2d.car_racing import TRACK_WIDTH
 
     drawn = next(teacher_steers)
-    off_road = abs(float(truth["lateral_offset"])) > take_over * TRACK_WIDTH or abs(float(truth["heading"])) > np.pi / 2
-    if drawn or off_road:
-        taken.append(True)
+    off = abs(float(truth["lateral_offset"])) > take_over * TRACK_WIDTH or abs(float(truth["heading"])) > np.pi / 2
+    off_road.append(off)
+    if drawn or off:
         return float(truth["heading"])
-    taken.append(False)
     return _predicted_heading(agent, observation, truth)
+
+
+def _runs(keep: np.ndarray) -> list[tuple[int, int]]:
+    """The ``(start, stop)`` of each run of True in the 1-D bool array ``keep``, in order."""
+    edges = np.diff(np.concatenate([[False], keep, [False]]).astype(np.int8))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
 
 
 def _relearn_heading(agent: NavigationAgent, tracks: list[dict]) -> None:
@@ -414,9 +426,11 @@ def teach(agents: dict[str, NavigationAgent], tracks: list[dict], config: Config
     Round i = 1..N: the LBIHDR agent drives the round's tracks (:func:`teaching_tracks`,
     ``config.teach_steps`` steps at most); at each step the teacher's heading steers
     with probability beta_i = ``config.teach_beta ** i`` (draws from a generator
-    seeded by the track's ``SeedSequence`` child), the agent's otherwise. Every
+    seeded by the track's ``SeedSequence`` child), the agent's otherwise, and the
+    teacher's wherever the car is off the road (``config.teach_take_over``). Every
     state reached is labelled with the teacher's heading and the boundary types of
-    its edges. After the round, every agent of ``agents`` that drives (the LBIHDR
+    its edges; with ``config.teach_off_road="drop"`` the off-road states are left
+    out, and each run of on-road states is a track of the round. After the round, every agent of ``agents`` that drives (the LBIHDR
     agent and, where trained, the literal one) learns the round's frames in place:
     the covert level from the boundary types' rewards (``covert_epochs`` passes),
     the heading tree as ``config.teach_heading`` says, the teacher imposing his
@@ -430,13 +444,14 @@ def teach(agents: dict[str, NavigationAgent], tracks: list[dict], config: Config
     ``evaluate(agent)`` is a :func:`closed_loop` summary of the agent on the unseen
     tracks; it is called before the first round and after each one.
 
-    Returns the teaching frames (one dict a track driven, with the recorded tracks'
-    keys ``view``, ``path``, ``edge_x``, ``heading``) and ``{"rounds": [...],
-    "curve": [...]}``: per round its beta, its frames, the frames of its heading
-    learning where the teacher imposed the heading on the LBIHDR agent (the
-    round's, or with ``"aggregate"`` every frame so far), and its drives (with the
-    steps the agent steered); per point of the curve the teaching frames learned
-    so far and the evaluation's summary.
+    Returns the teaching frames (one dict a track driven, or a run of its on-road
+    states, with the recorded tracks' keys ``view``, ``path``, ``edge_x``,
+    ``heading``) and ``{"rounds": [...], "curve": [...]}``: per round its beta, its
+    frames, the frames of its heading learning where the teacher imposed the
+    heading on the LBIHDR agent (the round's, or with ``"aggregate"`` every frame
+    so far), and its drives (with the steps the agent steered, those taken over,
+    those off the road and those dropped); per point of the curve the teaching
+    frames learned so far and the evaluation's summary.
     """
     from cortexdev.navigation.env import RoadEnv
 
@@ -453,16 +468,19 @@ def teach(agents: dict[str, NavigationAgent], tracks: list[dict], config: Config
             drives, driven = [], []
             for child in children:
                 teacher_steers = np.random.default_rng(child).random(config.teach_steps) < beta
-                taken: list[bool] = []
+                off_road: list[bool] = []
                 heading = functools.partial(_teaching_heading, agent, iter(teacher_steers), config.teach_take_over,
-                                            taken)
+                                            off_road)
                 track = {key: [] for key in ("view", "path", "edge_x", "heading")}
                 drive = _drive(env, int(child.generate_state(1)[0]), heading, config, track)
-                taken_over = int(np.count_nonzero(np.array(taken) & ~teacher_steers[:len(taken)]))
-                drives.append({**drive, "agent_steps": len(taken) - int(np.count_nonzero(taken)),
-                               "taken_over": taken_over})
-                driven.append({key: np.asarray(value, dtype=np.uint8 if key == "view" else np.float32)
-                               for key, value in track.items()})
+                off, drawn = np.array(off_road, dtype=bool), teacher_steers[:len(off_road)]
+                keep = ~off if config.teach_off_road == "drop" else np.ones(len(off), dtype=bool)
+                drives.append({**drive, "agent_steps": int(np.count_nonzero(~(off | drawn))),
+                               "taken_over": int(np.count_nonzero(off & ~drawn)), "off_road": int(off.sum()),
+                               "dropped": int(np.count_nonzero(~keep))})
+                arrays = {key: np.asarray(value, dtype=np.uint8 if key == "view" else np.float32)
+                          for key, value in track.items()}
+                driven += [{key: value[start:stop] for key, value in arrays.items()} for start, stop in _runs(keep)]
             frames += driven
             incremental = config.teach_heading == "incremental"
             imposed = agent.imposed_ if incremental else 0
@@ -604,6 +622,8 @@ def _check_teaching(config: Config, on_cluster: bool) -> None:
     take_over = config.teach_take_over
     if isinstance(take_over, bool) or not isinstance(take_over, (int, float)) or not take_over > 0:
         raise ValueError(f"teach_take_over must be a number > 0 (road half-widths; inf: never), got {take_over!r}")
+    if config.teach_off_road not in ("drop", "keep"):
+        raise ValueError(f"teach_off_road must be 'drop' or 'keep', got {config.teach_off_road!r}")
     if config.teach_heading not in ("incremental", "aggregate"):
         raise ValueError(f"teach_heading must be 'incremental' or 'aggregate', got {config.teach_heading!r}")
     if config.speed_control not in SPEED_CONTROLS:

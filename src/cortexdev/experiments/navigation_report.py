@@ -216,21 +216,27 @@ def _teaching_section(teaching: dict, c: dict) -> list[str]:
     lines = ["## Teaching in the closed loop (DAgger)\n",
              f"{c['teach_rounds']} round(s) of {c['teach_tracks']} new training track(s) ({c['teach_steps']}-step limit); in "
              f"round i the teacher's heading steers a step with probability {c['teach_beta']}^i, the agent's otherwise; "
-             "every state reached is labelled with the teacher's heading and boundary types and learned after the "
-             "round: the covert level on the round's frames, the heading tree "
+             "the teacher also steers wherever the car is off the road (more than "
+             f"{c.get('teach_take_over', float('inf')):g} road half-widths from the centreline or turned beyond 90 degrees); "
+             "every state reached is labelled with the teacher's heading and boundary types"
+             + (", the off-road ones left out," if c.get("teach_off_road", "keep") == "drop" else "")
+             + " and learned after the round: the covert level on the round's frames, the heading tree "
              + ("on the round's frames (partial_fit)" if c.get("teach_heading", "incremental") == "incremental" else
                 "anew on every frame so far (the aggregate), read through the covert level as the round left it")
              + "; the peers are fitted on the recording and every round's frames. "
              "Figure: `teaching_curve.png`.\n",
-             "| round | beta | frames | steps the agent steered | heading imposed (of the frames the tree learned) | teaching drives (reward) | "
-             "teaching frames so far | mean reward on the unseen tracks |", "|---|---|---|---|---|---|---|---|"]
+             "| round | beta | frames | steps the agent steered | steps off the road (dropped) | heading imposed (of the frames the tree learned) | "
+             "teaching drives (reward) | teaching frames so far | mean reward on the unseen tracks |",
+             "|---|---|---|---|---|---|---|---|---|"]
     curve = teaching["curve"]
-    lines.append(f"| 0 (recording only) | 1 | | | | | 0 | {curve[0]['mean_reward']:.0f} |")
+    lines.append(f"| 0 (recording only) | 1 | | | | | | 0 | {curve[0]['mean_reward']:.0f} |")
     for row, point in zip(teaching["rounds"], curve[1:]):
-        agent_steps = sum(d["agent_steps"] for d in row["drives"])
-        rewards = ", ".join(f"{d['reward']:.0f}" for d in row["drives"])
-        lines.append(f"| {row['round']} | {row['beta']:.3g} | {row['frames']} | {agent_steps / max(row['frames'], 1):.0%} | "
-                     f"{row['imposed'] / max(row['heading_frames'], 1):.0%} | {rewards} | {point['teaching_frames']} | "
+        drives = row["drives"]
+        agent_steps, steps = sum(d["agent_steps"] for d in drives), sum(d["steps"] for d in drives)
+        off_road, dropped = (sum(d.get(key, 0) for d in drives) for key in ("off_road", "dropped"))
+        rewards = ", ".join(f"{d['reward']:.0f}" for d in drives)
+        lines.append(f"| {row['round']} | {row['beta']:.3g} | {row['frames']} | {agent_steps / max(steps, 1):.0%} | "
+                     f"{off_road} ({dropped}) | {row['imposed'] / max(row['heading_frames'], 1):.0%} | {rewards} | {point['teaching_frames']} | "
                      f"{point['mean_reward']:.0f} |")
     return lines + [""]
 
