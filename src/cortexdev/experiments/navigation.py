@@ -430,8 +430,9 @@ def teach(agents: dict[str, NavigationAgent], tracks: list[dict], config: Config
     teacher's wherever the car is off the road (``config.teach_take_over``). Every
     state reached is labelled with the teacher's heading and the boundary types of
     its edges; with ``config.teach_off_road="drop"`` the off-road states are left
-    out, and each run of on-road states is a track of the round. After the round, every agent of ``agents`` that drives (the LBIHDR
-    agent and, where trained, the literal one) learns the round's frames in place:
+    out, and each run of on-road states is a track of the round. After the round,
+    every agent of ``agents`` that drives (the LBIHDR agent and, where trained,
+    the literal one) learns the round's frames in place:
     the covert level from the boundary types' rewards (``covert_epochs`` passes),
     the heading tree as ``config.teach_heading`` says, the teacher imposing his
     heading where the retrieved one is off by more than ``heading_tolerance``:
