@@ -211,11 +211,14 @@ def test_cli_drive_with_teaching_end_to_end(tmp_path):
     result = CliRunner().invoke(app, [
         "navigation", "drive", "--out", str(out), "--tracks", "2", "--steps", "12", "--drive-tracks", "1",
         "--drive-steps", "5", "--covert-epochs", "1", "--no-cnn", "--no-literal", "--teach-rounds", "1",
-        "--teach-tracks", "1", "--teach-steps", "8"])
+        "--teach-tracks", "1", "--teach-steps", "8", "--teach-off-road", "keep"])
     assert result.exit_code == 0, result.output
     metrics = json.loads((out / "metrics.json").read_text())
     teaching, closed = metrics["teaching"], metrics["closed_loop"]
     assert metrics["config"]["teach_rounds"] == 1 and len(teaching["curve"]) == 2
+    assert metrics["config"]["teach_off_road"] == "keep" and teaching["rounds"][0]["frames"] == 8
+    (drive,) = teaching["rounds"][0]["drives"]
+    assert drive["dropped"] == 0 and f"| {drive['off_road']} (0) |" in (out / "report.md").read_text()
     assert closed["agent"]["drives"] == teaching["curve"][-1]["drives"]  # the last point is the taught agent's drive
     assert teaching["tracks"] == navigation.teaching_tracks(navigation.Config(**metrics["config"]))
     assert {"teaching_curve.png", "report.md", "agent.safetensors"} <= {path.name for path in out.iterdir()}
