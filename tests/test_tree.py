@@ -393,11 +393,11 @@ def test_squared_distances_of_bytes_are_exact():
     from cortexdev.tree.pixels import as_bytes, squared_distances
 
     rng = np.random.default_rng(0)
-    for d in (1, 255, 256, 4800, 9999):
+    for d in (1, 255, 1023, 1024, 1025, 4800, 9999, 40000):
         prototypes = rng.integers(0, 256, (7, d)).astype(np.uint8)
         prototypes[0], query = 255, np.zeros(d, np.uint8)  # the largest terms
         expected = ((prototypes.astype(np.int64) - query) ** 2).sum(axis=1)
-        got = squared_distances(prototypes, query.astype(np.float32), np.empty(7, np.int64))
+        got = squared_distances(prototypes, query, np.empty(7, np.int64))
         np.testing.assert_array_equal(got, expected)
     b, exact = as_bytes(np.array([[0.0, 1.0, 128 / 255], [0.5, 0.0, 1.0], [np.nextafter(1 / 255, 1), 0, 0]]))
     np.testing.assert_array_equal(b[0], [0, 255, 128])

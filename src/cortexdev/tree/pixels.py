@@ -67,43 +67,52 @@ def _as_bytes(x, b, exact):
     return b, exact
 
 
-_CHUNK = 256
-"""Terms summed in float32 before a float64 total: 256 * 255^2 < 2^24, so every partial sum is an exact integer."""
+_CHUNK = 1024
+"""Features of one int32 partial sum: 1024 * 255^2 < 2^31, so every partial sum is exact."""
 
 BLOCK = 32
 """Features per block sum of the lower bound (the last block may be shorter); 32 * 255 < 2^15 fits int16."""
 
 
-@njit(cache=True, nogil=True, fastmath=True)
+@njit(cache=True, nogil=True)
 def squared_distances(prototypes, query, out):
-    """``out[r] = |prototypes[r] - query|^2`` exactly, prototypes (n, d) uint8, query (d,) float32 holding bytes."""
+    """``out[r] = |prototypes[r] - query|^2`` exactly, prototypes (n, d) and query (d,) uint8."""
     for r in range(prototypes.shape[0]):
         out[r] = _distance(prototypes[r], query, -1.0)
     return out
 
 
-@njit(cache=True, nogil=True, fastmath=True, inline="always")
-def _distance(row, query, limit):
-    """|row - query|^2 exactly, or -1 as soon as a partial sum exceeds ``limit`` (>= 0; -1: no limit).
+@njit(cache=True, nogil=True)
+def _chunk(row, query):
+    """sum_i (row[i] - query[i])^2 of two byte rows of at most :data:`_CHUNK` features, in int32.
 
-    The terms are integers of at most 255^2, summed in float32 lanes by
-    chunks of :data:`_CHUNK`: whatever order the vectorised sum takes
-    (fastmath lets it reassociate), each partial sum is a sum of integers
-    below 2^24, so exact; the chunk totals add exactly in float64, and
+    Numba types ``t * t`` of int32 as int64; the sum is cut back to int32
+    only at the end, which is exact (it is below 2^31) and lets LLVM keep
+    the whole reduction in 32-bit vector lanes (twice the lanes of int64:
+    docs/benchmarks.md, "Navigation agent").
+    """
+    total = 0
+    for i in range(row.shape[0]):
+        t = np.int32(row[i]) - np.int32(query[i])
+        total += t * t
+    return np.int32(total)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _distance(row, query, limit):
+    """|row - query|^2 exactly (bytes), or -1 as soon as a partial sum exceeds ``limit`` (>= 0; -1: no limit).
+
+    Exact int32 partial sums of :data:`_CHUNK` features add up in int64;
     they only grow, so a total past ``limit`` stays past it.
     """
     n = query.shape[0]
-    total = 0.0
+    total = np.int64(0)
     for start in range(0, n, _CHUNK):
         stop = min(start + _CHUNK, n)
-        partial = np.float32(0.0)
-        for i in range(start, stop):
-            t = np.float32(row[i]) - query[i]
-            partial += t * t
-        total += partial
+        total += _chunk(row[start:stop], query[start:stop])
         if 0.0 <= limit < total:
-            return -1
-    return np.int64(total)
+            return np.int64(-1)
+    return total
 
 
 @njit(cache=True, nogil=True)
@@ -149,7 +158,7 @@ def _nearest(store, candidates, x, k, out):
     skipped when its bound exceeds BLOCK * T and abandoned when its partial
     sum exceeds T: both have D > T, so neither is among the k nearest nor
     tied with the k-th. A tie is a fully computed candidate outside the k
-    with D equal to the final T. (fastmath serves the sums of integers;
+    with D equal to the final T. (fastmath serves the bounds' sums of integers;
     x is read by :func:`_as_bytes`, compiled without it, so that its test
     ``b / 255.0 == x`` divides exactly.)
     """
@@ -164,7 +173,7 @@ def _nearest(store, candidates, x, k, out):
     if m <= k:
         out[:m] = np.sort(candidates)
         return 0
-    query = b[0].astype(np.float32)
+    query = b[0]
     bounds = _bounds(sums, candidates, _block_sums(b, np.empty((1, sums.shape[1]), np.int16))[0].astype(np.float64),
                      np.empty(m))
     first = np.partition(bounds, k - 1)[k - 1]
