@@ -12,9 +12,15 @@ the last, unseen track one at a time, as the closed loop calls it
 the ratios. The agent's two parts are timed beside it: the six window trees
 (``locate``) and the heading tree on the road vector.
 
+``--agent PATH`` times a saved agent instead (``cortexdev.io.save``; the
+``agent.safetensors`` that ``cortexdev navigation drive`` writes, taught in
+the loop and so larger than the one trained here) on the same unseen frames,
+beside ridge and the CNN trained here: their decision does not depend on how
+many frames they learned, the agent's grows with its states.
+
 Run from the repository root::
 
-    OPENBLAS_NUM_THREADS=1 SDL_VIDEODRIVER=dummy PYTHONPATH=src python benchmarks/bench_navigation.py [--quick] [--json PATH]
+    OPENBLAS_NUM_THREADS=1 SDL_VIDEODRIVER=dummy PYTHONPATH=src python benchmarks/bench_navigation.py [--quick] [--agent PATH] [--json PATH]
 """
 
 import os
@@ -71,11 +77,22 @@ def _per_frame(predict, views, paths):
     return lambda: None, work
 
 
+def _load_agent(path: str):
+    from cortexdev import io
+    from cortexdev.navigation.agent import NavigationAgent
+
+    agent = io.load(path)
+    if not isinstance(agent, NavigationAgent) or not hasattr(agent, "heading_"):
+        raise SystemExit(f"--agent must be a saved NavigationAgent that has learned its heading, got {type(agent).__name__}")
+    return agent
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="2 tracks x 100 steps, 50 timed frames (about 1 minute)")
     parser.add_argument("--seed", type=int, default=0, help="seeds the tracks, the agent and the CNN")
     parser.add_argument("--no-cnn", action="store_true", help="leave the CNN out (it needs torch)")
+    parser.add_argument("--agent", metavar="PATH", help="time this saved NavigationAgent instead of training one")
     parser.add_argument("--json", metavar="PATH", help="also write the numbers to this JSON file")
     args = parser.parse_args()
     setting = QUICK if args.quick else FULL
@@ -96,8 +113,13 @@ def main() -> None:
                                                     for key in ("view", "path", "heading"))
 
         start = time.perf_counter()
-        agent = train_agents(train, config)["LBIHDR"]
-        trained = {"agent": time.perf_counter() - start}
+        if args.agent:
+            agent = _load_agent(args.agent)
+            trained = {}
+            print(f"loaded the agent from {args.agent} in {time.perf_counter() - start:.1f} s")
+        else:
+            agent = train_agents(train, config)["LBIHDR"]
+            trained = {"agent": time.perf_counter() - start}
         peers = {"ridge": LinearHeading(config.ridge_alpha)}
         notes = {}
         if not args.no_cnn:
@@ -138,7 +160,7 @@ def main() -> None:
     print_table(["decision", "ms/frame", "/ ridge", "/ CNN"], rows)
     if args.json:
         with open(args.json, "w") as file:
-            json.dump({"machine": about, "setting": asdict(setting), "seed": args.seed, "ms_per_frame": ms,
+            json.dump({"machine": about, "setting": asdict(setting), "seed": args.seed, "agent": args.agent, "ms_per_frame": ms,
                        "train_seconds": trained, "notes": notes, "load_average": [load_before, load_after],
                        "states": [tree.n_prototypes_ for tree in agent.windows_],
                        "heading_prototypes": agent.heading_.n_prototypes_}, file, indent=2)
