@@ -38,12 +38,16 @@ import numpy as np
 
 __all__ = ["CORNERING", "Config", "TeacherDriver", "collect", "corner_speed", "load_recording"]
 
-CORNERING = {"target_speed": 100.0, "corner_accel": 180.0, "brake_decel": 100.0, "gas_steer_limit": 0.4}
+CORNERING = {"target_speed": 100.0, "corner_accel": 150.0, "brake_decel": 100.0, "gas_steer_limit": 0.4}
 """The speed control of the closed loop (``TeacherDriver(**CORNERING)``): up to 100 on straights, slowed for the
 bends of the desired path ahead (:func:`corner_speed`), gas and brake only with the wheels nearly straight.
-Chosen with the noiseless teacher on 10 tracks of ``SeedSequence(100)``, which no evaluation uses
+First chosen with the noiseless teacher on 10 tracks of ``SeedSequence(100)``, which no evaluation uses
 (docs/benchmarks.md): on the two slowest it scored 843 and 901 at the constant 50, 908 and 920 at 70 with the
-gas cut, 910 and 923 with this; on the other eight, 918.5 on average (none below 911)."""
+gas cut, 910 and 923 with ``corner_accel`` 180; on the other eight, 918.5 on average (none below 911). Then
+``corner_accel`` went from 180 to 150 for the taught agent, on validation seeds 14-17 (taught 3 rounds in the
+loop, 24 unseen tracks): the agent 893.8 against 871.0, with one lap below 700 against three, and the
+teacher 914.3 against 914.9. Where the agent over-steers a few degrees at a fast bend's entry, the slower
+car does not spin (docs/design-notes.md#corner_accel)."""
 
 
 def corner_speed(path, corner_accel: float, brake_decel: float, top_speed: float) -> float:
