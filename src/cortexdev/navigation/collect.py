@@ -46,8 +46,9 @@ First chosen with the noiseless teacher on 10 tracks of ``SeedSequence(100)``, w
 gas cut, 910 and 923 with ``corner_accel`` 180; on the other eight, 918.5 on average (none below 911). Then
 ``corner_accel`` went from 180 to 150 for the taught agent, on validation seeds 14-17 (taught 3 rounds in the
 loop, 24 unseen tracks): the agent 893.8 against 871.0, with one lap below 700 against three, and the
-teacher 914.3 against 914.9. Where the agent over-steers a few degrees at a fast bend's entry, the slower
-car does not spin (docs/design-notes.md#corner_accel)."""
+teacher 914.3 against 914.9; with seeds 6 and 7, over 40 tracks, 900.3 against 888.2. Where the agent
+over-steers a few degrees at a fast bend's entry, the slower car does not spin
+(docs/design-notes.md#corner_accel)."""
 
 
 def corner_speed(path, corner_accel: float, brake_decel: float, top_speed: float) -> float:
