@@ -48,6 +48,8 @@ CASES = [
     (["wwn", "--it-grid", "forty"], "--it-grid"),
     (["navigation", "drive", "--teach-take-over", "0"], "--teach-take-over"),
     (["navigation", "drive", "--teach-off-road", "skip"], "--teach-off-road"),
+    (["navigation", "drive", "--short-leaf", "root"], "--short-leaf"),
+    (["navigation", "table", "--short-leaf", "leaf"], "--short-leaf"),
     (["wwn-validate", "--it-grid", "0x20"], "--it-grid"),
     (["navigation", "table", "--tracks", "-1"], "--tracks"),
     (["demo", "--no-such-option"], "--no-such-option"),

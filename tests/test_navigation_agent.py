@@ -154,6 +154,46 @@ def test_an_agent_saved_before_n_types_and_covert_epochs_loads_as_it_was(tracks,
     np.testing.assert_array_equal(loaded.predict(short["view"], short["path"]), old.predict(short["view"], short["path"]))
 
 
+def _strip_short_leaf(agent, tmp_path):
+    """The agent saved as a file written before ``short_leaf`` existed: gone from its parameters and its trees'."""
+    import safetensors.numpy
+
+    io.save(agent, tmp_path / "new.safetensors")
+    with safe_open(tmp_path / "new.safetensors", "np") as f:
+        metadata, tensors = f.metadata(), {name: f.get_tensor(name) for name in f.keys()}
+    params, state = json.loads(metadata["params"]), json.loads(metadata["state"])
+    del params["short_leaf"]
+    for tree in state["windows_"]:
+        del tree["params"]["short_leaf"]
+    metadata["params"], metadata["state"] = json.dumps(params), json.dumps(state)
+    metadata["checksum"] = io._checksum(metadata, tensors)
+    safetensors.numpy.save_file(tensors, tmp_path / "old.safetensors", metadata)
+    return tmp_path / "old.safetensors"
+
+
+def test_short_leaf_reaches_the_window_trees_and_an_older_file_keeps_the_whole_tree(tracks, tmp_path):
+    """The default window trees search a young leaf's ancestor; a file saved before the parameter searched every
+    state, and loads so; a parameter that disagrees with the trees built is refused."""
+    short = {key: value[:40] for key, value in tracks[0].items() if key != "track_seed"}
+    args = [short[key] for key in ("view", "path", "boundary_type", "heading")]
+    new = _fit(short)
+    assert new.short_leaf == "ancestor" and {tree.short_leaf for tree in new.windows_} == {"ancestor"}
+    old = _fit(short, short_leaf="tree")
+    loaded = io.load(_strip_short_leaf(old, tmp_path))
+    assert loaded.short_leaf == "tree" and {tree.short_leaf for tree in loaded.windows_} == {"tree"}
+    np.testing.assert_array_equal(loaded.predict(short["view"], short["path"]), old.predict(short["view"], short["path"]))
+    loaded.set_params(short_leaf="ancestor")
+    with pytest.raises(ValueError, match="window trees were built with 'tree'"):
+        loaded.predict(short["view"], short["path"])
+    with pytest.raises(ValueError, match="short_leaf must be one of"):
+        NavigationAgent(short_leaf="root").partial_fit(*args)
+    forged = deepcopy(old)
+    forged.windows_[2].set_params(short_leaf="ancestor")
+    io.save(forged, tmp_path / "forged.safetensors")
+    with pytest.raises(ValueError, match=r"windows_\[2\] searches a short leaf by 'ancestor'"):
+        io.load(tmp_path / "forged.safetensors")
+
+
 def test_equal_seeds_give_equal_agents(tracks):
     short = {key: value[:30] for key, value in tracks[0].items() if key != "track_seed"}
     a, b = _fit(short), _fit(short)

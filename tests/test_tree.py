@@ -317,30 +317,85 @@ def _byte_images(n, d=300, seed=0):
 
 @pytest.mark.parametrize("cls", ESTIMATORS)
 @pytest.mark.parametrize("n_active", [1, 3])
-def test_a_single_sample_search_is_the_batch_search_bit_for_bit(cls, n_active):
+@pytest.mark.parametrize("short_leaf", ["tree", "ancestor"])
+def test_a_single_sample_search_is_the_batch_search_bit_for_bit(cls, n_active, short_leaf):
     """search() of one row takes its own path; it must give the batch path's distances, ids and outputs exactly."""
     X, y = _byte_images(700)
     Xq, _ = _byte_images(40, seed=1)
     model = cls(capacity=60, n_active=n_active, merge_threshold=1e-3, random_state=0).fit(X, y)
     tree = model.tree_
     assert model.depth_ >= 1
-    for k in (1, 7, 40, 200, model.n_prototypes_):  # the last two: short samples, searched over every leaf
+    for k in (1, 7, 40, 200, model.n_prototypes_):  # the last two: short samples, searched over more leaves
         for x in Xq:
             x = x[None]
             sqnorms = np.einsum("ij,ij->i", x, x)
-            one = tree._search_one(x, sqnorms, k, n_active)
-            many = tree._search_many(x, sqnorms, k, n_active)
+            one = tree._search_one(x, sqnorms, k, n_active, short_leaf)
+            many = tree._search_many(x, sqnorms, k, n_active, short_leaf)
             for a, b in zip(one, many):
                 assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
 
 
+def _leaves_under(tree, j):
+    """Leaf indices under node j, by walking the children (the reference for the tree's cached family)."""
+    node = tree.nodes_[j]
+    return [j] if node.is_leaf else [leaf for child in node.children_ for leaf in _leaves_under(tree, child)]
+
+
+def _ancestor_reference(tree, X, x, k):
+    """Brute force of the ancestor rule for a greedy query: climb from x's leaf until the leaves hold k prototypes,
+    then the k nearest of those by float64 distance, ties to the smaller id."""
+    leaf = tree.descend(x)
+    j = leaf
+    while sum(tree.nodes_[i].size_ for i in _leaves_under(tree, j)) < k:
+        j = next(p for p, node in enumerate(tree.nodes_) if j in node.children_.tolist())
+    rows = np.concatenate([tree.nodes_[i].ids_[: tree.nodes_[i].size_] for i in _leaves_under(tree, j)])
+    prototypes = np.concatenate([tree.nodes_[i].x_[: tree.nodes_[i].size_] for i in _leaves_under(tree, j)])
+    squared = ((prototypes - x) ** 2).sum(axis=1)
+    return np.sort(rows[np.lexsort((rows, squared))[:k]]), j, leaf
+
+
+@pytest.mark.parametrize("cls", [LBIHDRClassifier, LBIHDRRegressor])
+def test_a_short_leaf_is_searched_under_its_nearest_ancestor_holding_enough(cls):
+    """short_leaf="ancestor": a greedy query whose leaf holds fewer than k gets the k nearest prototypes under the
+    lowest ancestor that holds k (a brute force over those leaves); one whose leaf holds k is not changed."""
+    X, y = _byte_images(900)
+    Xq, _ = _byte_images(80, seed=1)
+    if cls is LBIHDRRegressor:  # outputs that vary within a template, so that its leaves split again
+        y = np.c_[y, X[:, :3]]
+    whole = cls(capacity=60, n_active=1, merge_threshold=1e-3, random_state=0).fit(X, y)
+    near = cls(capacity=60, n_active=1, merge_threshold=1e-3, short_leaf="ancestor", random_state=0).fit(X, y)
+    tree = near.tree_
+    assert tree.depth >= 2
+    widened = 0
+    for k in (5, 40, 100):
+        short = np.array([tree.nodes_[tree.descend(x)].size_ < k for x in Xq])
+        ids_whole = np.sort(whole.kneighbors(Xq, n_neighbors=k, return_distance=False), axis=1)
+        ids_near = np.sort(near.kneighbors(Xq, n_neighbors=k, return_distance=False), axis=1)
+        np.testing.assert_array_equal(near.neighbor_ids(Xq, k), ids_near)
+        np.testing.assert_array_equal(ids_near[~short], ids_whole[~short])
+        for i in np.flatnonzero(short):
+            expected, ancestor, leaf = _ancestor_reference(tree, X, Xq[i], k)
+            np.testing.assert_array_equal(ids_near[i], expected)
+            np.testing.assert_array_equal(near.neighbor_ids(Xq[i:i + 1], k)[0], expected)
+            widened += ancestor != 0
+    assert widened > 0  # some short queries were answered below the root, not by the whole tree
+    assert not np.array_equal(near.kneighbors(Xq, 100, return_distance=False),
+                              whole.kneighbors(Xq, 100, return_distance=False))
+    with pytest.raises(ValueError, match="short_leaf"):
+        cls(short_leaf="root").fit(X[:20], y[:20])
+    with pytest.raises(ValueError, match="short_leaf"):
+        tree.search(Xq[:1], 5, 1, "everything")
+
+
 @pytest.mark.parametrize("cls", ESTIMATORS)
-def test_neighbor_ids_are_the_sets_of_kneighbors(cls):
+@pytest.mark.parametrize("short_leaf", ["tree", "ancestor"])
+def test_neighbor_ids_are_the_sets_of_kneighbors(cls, short_leaf):
     """On bytes (found from the bytes) and on other data (from search), single rows and batches."""
     X, y = _byte_images(700)
     Xq, _ = _byte_images(60, seed=1)
     for n_active in (1, 3):
-        model = cls(capacity=60, n_active=n_active, merge_threshold=1e-3, random_state=0).fit(X, y)
+        model = cls(capacity=60, n_active=n_active, merge_threshold=1e-3, short_leaf=short_leaf,
+                    random_state=0).fit(X, y)
         for queries in (Xq, Xq + 1e-3):  # the second are not bytes: search decides
             for k in (1, 5, 40, model.n_prototypes_):
                 expected = np.sort(model.kneighbors(queries, n_neighbors=k, return_distance=False), axis=1)

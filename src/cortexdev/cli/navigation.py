@@ -66,14 +66,21 @@ _HEADING_MERGE = typer.Option(
     None, min=0.0, help="Heading-tree inputs closer than this merge into a prototype (default: the experiment's).")
 _HEADING_NEIGHBORS = typer.Option(
     None, min=1, help="Nearest heading prototypes averaged (1: nearest; default: the experiment's).")
+_SHORT_LEAF = typer.Option(
+    None, help="The window trees' search of a leaf too young for --attend-neighbors states: ancestor (its nearest "
+               "ancestor that holds enough) or tree (every state); default: the experiment's.")
 _LITERAL = typer.Option(True, help="Also run the dissertation's agent (five types, one covert epoch, nearest state and prototype).")
 
 
 def _agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge, heading_neighbors,
-                   literal) -> dict:
+                   short_leaf, literal) -> dict:
     """The experiment's agent settings given on the command line (None: the experiment's default)."""
+    from cortexdev.tree.tree import SHORT_LEAF
+
+    if short_leaf is not None and short_leaf not in SHORT_LEAF:
+        _fail("--short-leaf", f"expected one of {', '.join(SHORT_LEAF)}, got {short_leaf!r}")
     given = {"n_types": boundary_types, "covert_epochs": covert_epochs, "attend_neighbors": attend_neighbors,
-             "heading_merge_threshold": heading_merge, "heading_neighbors": heading_neighbors}
+             "heading_merge_threshold": heading_merge, "heading_neighbors": heading_neighbors, "short_leaf": short_leaf}
     return {"literal": literal, **{name: value for name, value in given.items() if value is not None}}
 
 
@@ -105,6 +112,7 @@ def navigation_table(
     attend_neighbors: int = _ATTEND_NEIGHBORS,
     heading_merge: float = _HEADING_MERGE,
     heading_neighbors: int = _HEADING_NEIGHBORS,
+    short_leaf: str = _SHORT_LEAF,
     literal: bool = _LITERAL,
     seed: int = typer.Option(0, help="Seeds the tracks, the agents and the peers."),
     seeds: str = typer.Option(
@@ -134,7 +142,7 @@ def navigation_table(
                     recordings=None if recordings is None else str(recordings), n_drive_tracks=drive_tracks,
                     speed_control=speed_control,
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
-                                     heading_neighbors, literal))
+                                     heading_neighbors, short_leaf, literal))
     _run_navigation(config, out, chosen, workers, scheduler)
 
 
@@ -152,6 +160,7 @@ def navigation_drive(
     attend_neighbors: int = _ATTEND_NEIGHBORS,
     heading_merge: float = _HEADING_MERGE,
     heading_neighbors: int = _HEADING_NEIGHBORS,
+    short_leaf: str = _SHORT_LEAF,
     literal: bool = _LITERAL,
     teach_rounds: int = typer.Option(
         0, min=0, help="DAgger rounds before the drives: the agent drives new training tracks, the teacher labels "
@@ -204,5 +213,5 @@ def navigation_drive(
                     teach_steps=teach_steps, teach_beta=teach_beta, teach_take_over=teach_take_over,
                     teach_off_road=teach_off_road, teach_heading=teach_heading,
                     **_agent_options(boundary_types, covert_epochs, attend_neighbors, heading_merge,
-                                     heading_neighbors, literal))
+                                     heading_neighbors, short_leaf, literal))
     _run_navigation(config, out, chosen, workers=workers, scheduler=scheduler)

@@ -61,7 +61,7 @@ from cortexdev.experiments.protocol import seconds_per_sample
 from cortexdev.experiments.summary import Progress, no_progress
 from cortexdev.experiments.sweep import run_tasks
 from cortexdev.navigation import convergence
-from cortexdev.navigation.agent import ATTEND_NEIGHBORS, BOUNDARY_TYPES, COVERT_EPOCHS, HEADING_NEIGHBORS, NavigationAgent
+from cortexdev.navigation.agent import ATTEND_NEIGHBORS, BOUNDARY_TYPES, COVERT_EPOCHS, HEADING_NEIGHBORS, WINDOW_SHORT_LEAF, NavigationAgent
 from cortexdev.navigation.road import boundary_types
 
 __all__ = ["Config", "DISSERTATION", "PROTOCOLS", "LITERAL", "Result", "closed_loop", "drive_track", "run", "run_seeds",
@@ -112,6 +112,8 @@ class Config:
     """Nearest prototypes the heading tree averages (1: the dissertation's nearest one)."""
     attend_neighbors: int = ATTEND_NEIGHBORS
     """Nearest states whose boundary types the heading tree reads, averaged (1: the nearest state's)."""
+    short_leaf: str = WINDOW_SHORT_LEAF
+    """The window trees' search of a leaf too young for attend_neighbors states (ancestor or tree)."""
     heading_merge_threshold: float = 0.0
     """epsilon of step 8: a heading-tree input closer than this to a prototype is merged into it."""
     literal: bool = True
@@ -232,7 +234,7 @@ def _agent_params(config: Config) -> dict:
     return {"n_types": config.n_types, "n_neighbors": config.n_neighbors, "covert_epochs": config.covert_epochs,
             "heading_tolerance": config.heading_tolerance, "heading_neighbors": config.heading_neighbors,
             "attend_neighbors": config.attend_neighbors, "heading_merge_threshold": config.heading_merge_threshold,
-            "random_state": config.seed}
+            "short_leaf": config.short_leaf, "random_state": config.seed}
 
 
 def _train(train: list[dict], params: dict, suffix: str = "") -> dict[str, NavigationAgent]:

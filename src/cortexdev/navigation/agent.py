@@ -74,9 +74,10 @@ from cortexdev.navigation.road import (
     attention_windows,
 )
 from cortexdev.tree import IHDRRegressor, LBIHDRClassifier, LBIHDRRegressor
+from cortexdev.tree.tree import SHORT_LEAF
 
 __all__ = ["ATTEND_NEIGHBORS", "BOUNDARY_TYPES", "COVERT_EPOCHS", "HEADING_NEIGHBORS", "HEADING_TREES", "MAX_COVERT_EPOCHS", "MERGE_REPEATS", "NavigationAgent",
-           "PATH_SCALE", "attended_locations", "road_vector"]
+           "PATH_SCALE", "WINDOW_SHORT_LEAF", "attended_locations", "road_vector"]
 
 HEADING_TREES = {"lbihdr": LBIHDRRegressor, "ihdr": IHDRRegressor}
 """The seventh tree's kinds."""
@@ -95,6 +96,8 @@ MERGE_REPEATS = 1e-3
 """Default covert merge threshold: below the smallest distance of two distinct windows (1/255)."""
 PATH_SCALE = 10.0
 """Metres per unit of the path part of the heading tree's input (the path spans about 35 m ahead)."""
+WINDOW_SHORT_LEAF = "ancestor"
+"""Default search of a window tree's young leaf (chosen in closed loop on validation seeds: docs/design-notes.md#short_leaf)."""
 _VIEW_SHAPE = (VIEW_ROWS[1] - VIEW_ROWS[0], FRAME_SHAPE[1], 3)
 _N_WINDOWS = len(WINDOW_ORIGINS)
 
@@ -163,6 +166,14 @@ class NavigationAgent(BaseEstimator):
         the dissertation's middle of the nearest state's range. Averaging
         reads the covert level as a population code: many states that each
         know one range place the edge finer than any one of them.
+    short_leaf : {"ancestor", "tree"}, default ``WINDOW_SHORT_LEAF`` ("ancestor")
+        The window trees' search of a leaf that holds fewer states than a
+        query asks for (``attend_neighbors``: a leaf young after a split):
+        "ancestor" searches the states under its nearest ancestor that holds
+        enough, a few hundred; "tree" every state. Each window tree takes it
+        when it is built (:class:`cortexdev.tree.LBIHDRClassifier`'s
+        ``short_leaf``). "ancestor" decides a frame about a third faster, and
+        on validation seeds it drove better (docs/design-notes.md#short_leaf).
     capacity : int, default 200
         Prototypes at which a leaf of any tree matures.
     n_clusters : int, default 6
@@ -192,18 +203,20 @@ class NavigationAgent(BaseEstimator):
         Frames through the covert level.
     """
 
-    _params_before_saved = {"n_types": 5, "covert_epochs": 1}
+    _params_before_saved = {"n_types": 5, "covert_epochs": 1, "short_leaf": "tree"}
     """What an agent saved before these parameters existed was built with (read by :func:`cortexdev.io.load`)."""
 
     def __init__(self, n_types=BOUNDARY_TYPES, n_neighbors=5, merge_threshold=MERGE_REPEATS,
                  covert_epochs=COVERT_EPOCHS, heading_tree="lbihdr", heading_merge_threshold=0.0,
-                 heading_tolerance=0.01, heading_neighbors=HEADING_NEIGHBORS, attend_neighbors=ATTEND_NEIGHBORS, capacity=200,
-                 n_clusters=6, discount=0.1, temperature=None, random_state=None):
+                 heading_tolerance=0.01, heading_neighbors=HEADING_NEIGHBORS, attend_neighbors=ATTEND_NEIGHBORS,
+                 short_leaf=WINDOW_SHORT_LEAF, capacity=200, n_clusters=6, discount=0.1, temperature=None,
+                 random_state=None):
         self.n_types = n_types
         self.n_neighbors = n_neighbors
         self.covert_epochs = covert_epochs
         self.heading_neighbors = heading_neighbors
         self.attend_neighbors = attend_neighbors
+        self.short_leaf = short_leaf
         self.merge_threshold = merge_threshold
         self.heading_tree = heading_tree
         self.heading_merge_threshold = heading_merge_threshold
@@ -410,7 +423,7 @@ class NavigationAgent(BaseEstimator):
         seeds = self._seeds(_N_WINDOWS * 2 + 1)
         self.windows_ = [
             LBIHDRClassifier(n_clusters=self.n_clusters, capacity=self.capacity, merge_threshold=self.merge_threshold,
-                             n_active=1, random_state=int(seed))
+                             n_active=1, short_leaf=self.short_leaf, random_state=int(seed))
             for seed in seeds[:_N_WINDOWS]
         ]
         self.motivation_ = [
@@ -441,6 +454,12 @@ class NavigationAgent(BaseEstimator):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not isinstance(self.short_leaf, str) or self.short_leaf not in SHORT_LEAF:
+            raise ValueError(f"short_leaf must be one of {SHORT_LEAF}, got {self.short_leaf!r}")
+        built = getattr(self, "windows_", None)
+        if type(built) is list and built and isinstance(built[0], LBIHDRClassifier) and built[0].short_leaf != self.short_leaf:
+            raise ValueError(f"short_leaf={self.short_leaf!r}, but the window trees were built with "
+                             f"{built[0].short_leaf!r}")
         if self.heading_tree not in HEADING_TREES:
             raise ValueError(f"heading_tree must be one of {sorted(HEADING_TREES)}, got {self.heading_tree!r}")
         if hasattr(self, "heading_") and type(self.heading_) is not HEADING_TREES[self.heading_tree]:
@@ -482,6 +501,9 @@ class NavigationAgent(BaseEstimator):
             for i, (tree, motivation) in enumerate(zip(self.windows_, self.motivation_)):
                 if motivation.n_actions != self.n_types:
                     raise ValueError(f"motivation_[{i}] has {motivation.n_actions} actions, expected n_types={self.n_types}")
+                if tree.short_leaf != self.short_leaf:
+                    raise ValueError(f"windows_[{i}] searches a short leaf by {tree.short_leaf!r}, expected "
+                                     f"short_leaf={self.short_leaf!r}")
                 if not hasattr(tree, "tree_"):
                     continue
                 if tree.n_features_in_ != pixels or not np.array_equal(tree.classes_, np.arange(self.n_types)):
@@ -538,7 +560,7 @@ def _window_neighbors(tree: LBIHDRClassifier, windows: np.ndarray, k: int) -> np
     """
     if "tree_" not in vars(tree):
         return tree.neighbor_ids(windows, k)  # NotFittedError
-    return tree.tree_.neighbor_ids(windows, k, tree.n_active)
+    return tree.tree_.neighbor_ids(windows, k, tree.n_active, tree.short_leaf)
 
 
 def _check_paths(paths, n: int) -> np.ndarray:

@@ -21,7 +21,7 @@ from cortexdev._checks import (
 )
 from cortexdev.io import register
 from cortexdev.tree.statistics import check_tree_params
-from cortexdev.tree.tree import HDRTree
+from cortexdev.tree.tree import SHORT_LEAF, HDRTree
 
 __all__ = ["IHDRClassifier", "IHDRRegressor", "LBIHDRClassifier", "LBIHDRRegressor"]
 
@@ -47,6 +47,13 @@ _PARAMETERS = """
         default 8 brings LBIHDR within 1 point of exact 1-NN on every
         validation split of the real-data suite (greedy: 1-5 points below;
         docs/design-notes.md), at about three times the retrieval time.
+    short_leaf : {"tree", "ancestor"}, default "tree"
+        Where a query goes whose leaves hold fewer than the prototypes it
+        asks for (a young leaf, or ``n_neighbors`` larger than a leaf):
+        "tree" searches every leaf; "ancestor" the leaves under the nearest
+        ancestor of its best leaf that hold enough, a few hundred
+        prototypes instead of all of them (the navigation agent's window
+        trees: docs/design-notes.md#short_leaf).
     euclidean_samples : float, default 5.0
         n_s of the size-dependent distance (:mod:`cortexdev.tree.statistics`).
     schedule : AmnesicSchedule or None
@@ -75,14 +82,17 @@ _PARAMETERS = """
 class _HDRBase(BaseEstimator):
     _balanced = False
     _classification = False
+    _params_before_saved = {"short_leaf": "tree"}
+    """What a tree saved before these parameters existed was built with (read by :func:`cortexdev.io.load`)."""
 
     def __init__(self, n_clusters=6, capacity=200, merge_threshold=0.0, n_neighbors=1, n_active=8,
-                 euclidean_samples=5.0, schedule=None, random_state=None):
+                 short_leaf="tree", euclidean_samples=5.0, schedule=None, random_state=None):
         self.n_clusters = n_clusters
         self.capacity = capacity
         self.merge_threshold = merge_threshold
         self.n_neighbors = n_neighbors
         self.n_active = n_active
+        self.short_leaf = short_leaf
         self.euclidean_samples = euclidean_samples
         self.schedule = schedule
         self.random_state = random_state
@@ -91,6 +101,8 @@ class _HDRBase(BaseEstimator):
         check_tree_params(self.n_clusters, self.capacity, self.merge_threshold, self.euclidean_samples, self.schedule)
         for name in ("n_neighbors", "n_active"):
             _check_count(name, getattr(self, name))
+        if not isinstance(self.short_leaf, str) or self.short_leaf not in SHORT_LEAF:
+            raise ValueError(f"short_leaf must be one of {SHORT_LEAF}, got {self.short_leaf!r}")
 
     def _learn(self, X, y, targets) -> "_HDRBase":
         """Validate everything, then learn; on any error the estimator is left as it was."""
@@ -140,7 +152,7 @@ class _HDRBase(BaseEstimator):
     def _search(self, X, n_neighbors):
         self._check_fitted()
         X = self._checked(X)
-        return self.tree_.search(X, min(n_neighbors, self.n_prototypes_), self.n_active)
+        return self.tree_.search(X, min(n_neighbors, self.n_prototypes_), self.n_active, self.short_leaf)
 
     def kneighbors(self, X, n_neighbors=None, return_distance=True):
         """The nearest prototypes of each row of X found by the tree's k-best search.
@@ -172,7 +184,7 @@ class _HDRBase(BaseEstimator):
         memory traffic (:meth:`HDRTree.neighbor_ids <cortexdev.tree.tree.HDRTree.neighbor_ids>`).
         """
         n_neighbors = self._neighbor_count(n_neighbors)
-        return self.tree_.neighbor_ids(self._checked(X), n_neighbors, self.n_active)
+        return self.tree_.neighbor_ids(self._checked(X), n_neighbors, self.n_active, self.short_leaf)
 
     def _neighbor_count(self, n_neighbors) -> int:
         """``n_neighbors`` (None: the parameter) of a query of the fitted model, checked."""

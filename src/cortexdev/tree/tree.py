@@ -30,7 +30,10 @@ prototypes of the leaves reached are searched exhaustively. A path's score is
 the sum, over the nodes it passes, of the SDNLL of the child it takes minus
 the smallest SDNLL among that node's children (a log-likelihood ratio, 0 on
 the greedy path): raw SDNLLs of different nodes are not comparable, since
-each carries its own subspace's log-determinants.
+each carries its own subspace's log-determinants. A sample whose leaves hold
+fewer prototypes than it asks for is searched over every leaf or, with
+``short_leaf="ancestor"``, over the leaves under the nearest ancestor that
+hold enough.
 """
 
 from __future__ import annotations
@@ -44,7 +47,10 @@ from cortexdev.tree.pixels import MAX_FEATURES, PixelStore
 from cortexdev.tree.router import Router
 from cortexdev.tree.statistics import NodeStatistics, assign_y_clusters, check_tree_params
 
-__all__ = ["HDRTree"]
+__all__ = ["HDRTree", "SHORT_LEAF"]
+
+SHORT_LEAF = ("tree", "ancestor")
+"""Where a query goes whose leaves hold fewer prototypes than it asks for (:meth:`HDRTree.search`'s ``short_leaf``)."""
 
 
 @register
@@ -204,6 +210,45 @@ class HDRTree:
                 np.concatenate([node.x_[: node.size_] for node in leaves]), self.n_features)
         return store
 
+    def _family(self) -> tuple[np.ndarray, list]:
+        """(parent of each node, -1 for the root; the sorted leaf indices under each node) (derived state).
+
+        Nodes are only ever appended, a leaf's children with it when it
+        spawns, so both hold until the number of nodes changes.
+        """
+        family = getattr(self, "_family_cache", None)
+        if family is None or family[0] != len(self.nodes_):
+            parent = np.full(len(self.nodes_), -1, dtype=np.int64)
+            under = [None] * len(self.nodes_)
+            for j in range(len(self.nodes_) - 1, -1, -1):  # children come after their parents
+                node = self.nodes_[j]
+                if node.is_leaf:
+                    under[j] = np.array([j], dtype=np.int64)
+                else:
+                    parent[node.children_] = j
+                    under[j] = np.sort(np.concatenate([under[c] for c in node.children_]))
+            family = self._family_cache = (len(self.nodes_), parent, under)
+        return family[1], family[2]
+
+    def _short_leaves(self, reached: np.ndarray, n_neighbors: int, short_leaf: str) -> np.ndarray:
+        """Sorted leaf indices that a sample is searched over when its ``reached`` leaves (best first) hold too few.
+
+        ``"tree"``: every leaf. ``"ancestor"``: the reached leaves and those
+        under the nearest ancestor of the best one whose leaves, with them,
+        hold ``n_neighbors`` prototypes (the root's hold all of them).
+        """
+        parent, under = self._family()
+        if short_leaf == "tree":
+            return under[0]
+        reached = reached[reached >= 0]
+        j = int(reached[0])
+        while j > 0:
+            j = int(parent[j])
+            leaves = np.union1d(under[j], reached)
+            if sum(self.nodes_[leaf].size_ for leaf in leaves.tolist()) >= n_neighbors:
+                return leaves
+        return under[0]
+
     # ---- update-tree --------------------------------------------------------------------------------
 
     def descend(self, x: np.ndarray) -> int:
@@ -314,11 +359,14 @@ class HDRTree:
             return np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, self.n_outputs))
         return tuple(np.concatenate(column) for column in zip(*parts))
 
-    def search(self, X: np.ndarray, n_neighbors: int = 1, n_active: int = 1):
+    def search(self, X: np.ndarray, n_neighbors: int = 1, n_active: int = 1, short_leaf: str = "tree"):
         """The ``n_neighbors`` nearest prototypes of each row of X among its k-best leaves.
 
         A sample whose leaves hold fewer than ``n_neighbors`` prototypes in
-        all is searched over every leaf. Needs ``n_neighbors <= n_prototypes_``.
+        all is searched, with ``short_leaf="tree"``, over every leaf; with
+        ``"ancestor"``, over its leaves and those under the nearest ancestor
+        of its best leaf that, with them, hold enough (a young leaf asks its
+        parent before the whole tree). Needs ``n_neighbors <= n_prototypes_``.
         Distances are ``sqrt(|x|^2 + |x^|^2 - 2 x . x^)``, as scikit-learn's
         brute-force search computes them.
 
@@ -333,19 +381,22 @@ class HDRTree:
         """
         sqnorms = np.einsum("ij,ij->i", X, X)
         n_active = min(int(n_active), len(self.nodes_))  # a beam cannot hold more leaves than the tree has
+        _check_short_leaf(short_leaf)
         search = self._search_one if len(X) == 1 else self._search_many
-        return search(X, sqnorms, n_neighbors, n_active)
+        return search(X, sqnorms, n_neighbors, n_active, short_leaf)
 
-    def _search_many(self, X, sqnorms, n_neighbors, n_active):
+    def _search_many(self, X, sqnorms, n_neighbors, n_active, short_leaf):
         """:meth:`search` of a batch: every sample's candidates grouped by leaf, one matrix product a leaf."""
-        leaves = self.router.route(X, n_active).ravel()
+        routed = self.router.route(X, n_active)
+        leaves = routed.ravel()
         reached = leaves >= 0
         samples = np.repeat(np.arange(len(X)), n_active)[reached]
         columns = self._candidates(X, sqnorms, samples, leaves[reached], n_neighbors)
         short = np.flatnonzero(np.bincount(columns[0], minlength=len(X)) < n_neighbors)
         if len(short):
-            every = np.flatnonzero([node.is_leaf for node in self.nodes_])
-            extra = self._candidates(X, sqnorms, np.repeat(short, len(every)), np.tile(every, len(short)), n_neighbors)
+            wider = [self._short_leaves(routed[s], n_neighbors, short_leaf) for s in short.tolist()]
+            extra = self._candidates(X, sqnorms, np.repeat(short, [len(w) for w in wider]), np.concatenate(wider),
+                                     n_neighbors)
             kept = ~np.isin(columns[0], short)
             columns = tuple(np.concatenate([column[kept], more]) for column, more in zip(columns, extra))
         who, squared, ids, outputs = columns
@@ -355,7 +406,8 @@ class HDRTree:
         distances = np.sqrt(np.maximum(squared[keep], 0.0)).reshape(shape)
         return distances, ids[keep].reshape(shape), outputs[keep].reshape(*shape, self.n_outputs)
 
-    def neighbor_ids(self, X: np.ndarray, n_neighbors: int = 1, n_active: int = 1) -> np.ndarray:
+    def neighbor_ids(self, X: np.ndarray, n_neighbors: int = 1, n_active: int = 1,
+                     short_leaf: str = "tree") -> np.ndarray:
         """The ids that :meth:`search` returns for each row of X, each row sorted by id, (n, n_neighbors) int64.
 
         Where a row of X and every prototype it is compared with are 8-bit
@@ -366,6 +418,7 @@ class HDRTree:
         prototypes tie exactly for the last place, from :meth:`search` on
         the whole of X. The leaves searched are search's.
         """
+        _check_short_leaf(short_leaf)
         n_active = min(int(n_active), len(self.nodes_))
         ids = np.empty((len(X), n_neighbors), dtype=np.int64)
         undecided = []
@@ -373,7 +426,7 @@ class HDRTree:
             leaves = self.router.route(X, n_active)
             store = self.pixels
             for s in range(len(X)):
-                found = store.nearest(self._candidates_of(leaves[s], n_neighbors), X[s], n_neighbors)
+                found = store.nearest(self._candidates_of(leaves[s], n_neighbors, short_leaf), X[s], n_neighbors)
                 if found is None:
                     undecided.append(s)
                 else:
@@ -381,19 +434,22 @@ class HDRTree:
         else:
             undecided = list(range(len(X)))
         if undecided:
-            ids[undecided] = np.sort(self.search(X, n_neighbors, n_active)[1][undecided], axis=1)
+            ids[undecided] = np.sort(self.search(X, n_neighbors, n_active, short_leaf)[1][undecided], axis=1)
         return ids
 
-    def _candidates_of(self, leaves: np.ndarray, n_neighbors: int) -> np.ndarray | None:
-        """Prototype ids in ``leaves`` (-1 padded), or None (every prototype) by search's rule for a short sample."""
+    def _candidates_of(self, leaves: np.ndarray, n_neighbors: int, short_leaf: str = "tree") -> np.ndarray | None:
+        """Prototype ids in ``leaves`` (best first, -1 padded) or, for a short sample, in search's wider set
+        (None: every prototype)."""
         reached = [self.nodes_[j] for j in leaves if j >= 0]
         if sum(leaf.size_ for leaf in reached) < n_neighbors:
-            return None
+            if short_leaf == "tree":
+                return None
+            reached = [self.nodes_[j] for j in self._short_leaves(leaves, n_neighbors, short_leaf).tolist()]
         if len(reached) == 1:
             return reached[0].ids_[: reached[0].size_]
         return np.concatenate([leaf.ids_[: leaf.size_] for leaf in reached])
 
-    def _search_one(self, X, sqnorms, n_neighbors, n_active):
+    def _search_one(self, X, sqnorms, n_neighbors, n_active, short_leaf):
         """:meth:`_search_many` of one sample (X is (1, d)), bit for bit, with a few numpy calls per leaf.
 
         The per-leaf arithmetic is :meth:`_candidates`' (the same BLAS call on
@@ -402,12 +458,13 @@ class HDRTree:
         grouping and ranking machinery that one sample does not need, and the
         second pass over a short sample's own leaves.
         """
-        reached = np.sort(self.router.route(X, n_active)[0])
+        routed = self.router.route(X, n_active)[0]
+        reached = np.sort(routed)
         parts = {int(j): self._leaf_candidates(X, sqnorms, int(j), n_neighbors) for j in reached[reached >= 0]}
         if sum(len(part[0]) for part in parts.values()) < n_neighbors:
-            every = np.flatnonzero(self.router.is_leaf[: len(self.nodes_)])
+            wider = self._short_leaves(routed, n_neighbors, short_leaf)
             parts = {j: parts[j] if j in parts else self._leaf_candidates(X, sqnorms, j, n_neighbors)
-                     for j in every.tolist()}
+                     for j in wider.tolist()}
         squared, ids, outputs = (np.concatenate(column) for column in zip(*parts.values()))
         keep = np.lexsort((ids, squared))[:n_neighbors]
         distances = np.sqrt(np.maximum(squared[keep], 0.0))[None]
@@ -425,6 +482,11 @@ class HDRTree:
             rows = slice(0, size)
             squared = squared[0]
         return squared + sqnorms[0], leaf.ids_[rows], leaf.y_[rows]
+
+
+def _check_short_leaf(short_leaf) -> None:
+    if not isinstance(short_leaf, str) or short_leaf not in SHORT_LEAF:
+        raise ValueError(f"short_leaf must be one of {SHORT_LEAF}, got {short_leaf!r}")
 
 
 def _rank_within(sorted_groups: np.ndarray) -> np.ndarray:
