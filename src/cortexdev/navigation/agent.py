@@ -172,8 +172,8 @@ class NavigationAgent(BaseEstimator):
         "ancestor" searches the states under its nearest ancestor that holds
         enough, a few hundred; "tree" every state. Each window tree takes it
         when it is built (:class:`cortexdev.tree.LBIHDRClassifier`'s
-        ``short_leaf``). "ancestor" decides a frame about a third faster, and
-        on validation seeds it drove better (docs/design-notes.md#short_leaf).
+        ``short_leaf``). "ancestor" decides a taught agent's frame about a third faster;
+        on 48 validation tracks the two drove alike (docs/design-notes.md#short_leaf).
     capacity : int, default 200
         Prototypes at which a leaf of any tree matures.
     n_clusters : int, default 6
