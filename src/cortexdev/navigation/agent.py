@@ -74,7 +74,7 @@ from cortexdev.navigation.road import (
     attention_windows,
 )
 from cortexdev.tree import IHDRRegressor, LBIHDRClassifier, LBIHDRRegressor
-from cortexdev.tree.tree import SHORT_LEAF
+from cortexdev.tree.tree import check_short_leaf
 
 __all__ = ["ATTEND_NEIGHBORS", "BOUNDARY_TYPES", "COVERT_EPOCHS", "HEADING_NEIGHBORS", "HEADING_TREES", "MAX_COVERT_EPOCHS", "MERGE_REPEATS", "NavigationAgent",
            "PATH_SCALE", "WINDOW_SHORT_LEAF", "attended_locations", "road_vector"]
@@ -454,8 +454,7 @@ class NavigationAgent(BaseEstimator):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        if not isinstance(self.short_leaf, str) or self.short_leaf not in SHORT_LEAF:
-            raise ValueError(f"short_leaf must be one of {SHORT_LEAF}, got {self.short_leaf!r}")
+        check_short_leaf(self.short_leaf)
         built = getattr(self, "windows_", None)
         if type(built) is list and built and isinstance(built[0], LBIHDRClassifier) and built[0].short_leaf != self.short_leaf:
             raise ValueError(f"short_leaf={self.short_leaf!r}, but the window trees were built with "

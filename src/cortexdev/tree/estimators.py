@@ -21,7 +21,7 @@ from cortexdev._checks import (
 )
 from cortexdev.io import register
 from cortexdev.tree.statistics import check_tree_params
-from cortexdev.tree.tree import SHORT_LEAF, HDRTree
+from cortexdev.tree.tree import HDRTree, check_short_leaf
 
 __all__ = ["IHDRClassifier", "IHDRRegressor", "LBIHDRClassifier", "LBIHDRRegressor"]
 
@@ -101,8 +101,7 @@ class _HDRBase(BaseEstimator):
         check_tree_params(self.n_clusters, self.capacity, self.merge_threshold, self.euclidean_samples, self.schedule)
         for name in ("n_neighbors", "n_active"):
             _check_count(name, getattr(self, name))
-        if not isinstance(self.short_leaf, str) or self.short_leaf not in SHORT_LEAF:
-            raise ValueError(f"short_leaf must be one of {SHORT_LEAF}, got {self.short_leaf!r}")
+        check_short_leaf(self.short_leaf)
 
     def _learn(self, X, y, targets) -> "_HDRBase":
         """Validate everything, then learn; on any error the estimator is left as it was."""

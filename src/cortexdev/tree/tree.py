@@ -47,7 +47,7 @@ from cortexdev.tree.pixels import MAX_FEATURES, PixelStore
 from cortexdev.tree.router import Router
 from cortexdev.tree.statistics import NodeStatistics, assign_y_clusters, check_tree_params
 
-__all__ = ["HDRTree", "SHORT_LEAF"]
+__all__ = ["HDRTree", "SHORT_LEAF", "check_short_leaf"]
 
 SHORT_LEAF = ("tree", "ancestor")
 """Where a query goes whose leaves hold fewer prototypes than it asks for (:meth:`HDRTree.search`'s ``short_leaf``)."""
@@ -381,7 +381,7 @@ class HDRTree:
         """
         sqnorms = np.einsum("ij,ij->i", X, X)
         n_active = min(int(n_active), len(self.nodes_))  # a beam cannot hold more leaves than the tree has
-        _check_short_leaf(short_leaf)
+        check_short_leaf(short_leaf)
         search = self._search_one if len(X) == 1 else self._search_many
         return search(X, sqnorms, n_neighbors, n_active, short_leaf)
 
@@ -418,7 +418,7 @@ class HDRTree:
         prototypes tie exactly for the last place, from :meth:`search` on
         the whole of X. The leaves searched are search's.
         """
-        _check_short_leaf(short_leaf)
+        check_short_leaf(short_leaf)
         n_active = min(int(n_active), len(self.nodes_))
         ids = np.empty((len(X), n_neighbors), dtype=np.int64)
         undecided = []
@@ -484,7 +484,8 @@ class HDRTree:
         return squared + sqnorms[0], leaf.ids_[rows], leaf.y_[rows]
 
 
-def _check_short_leaf(short_leaf) -> None:
+def check_short_leaf(short_leaf) -> None:
+    """ValueError unless ``short_leaf`` is one of :data:`SHORT_LEAF`."""
     if not isinstance(short_leaf, str) or short_leaf not in SHORT_LEAF:
         raise ValueError(f"short_leaf must be one of {SHORT_LEAF}, got {short_leaf!r}")
 
